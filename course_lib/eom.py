@@ -1,0 +1,336 @@
+"""The equations-of-motion object: ``M(q) u' = forcing(q, u, r, t)`` and its physical split.
+
+:class:`EOM` is what every route to the equations produces, so that a hand derivation and a
+generated one can be put side by side:
+
+* :meth:`EOM.from_system` -- the automated route, Kane's method on a
+  :class:`sympy.physics.mechanics.System` (what :attr:`course_lib.models.Model.eom` uses);
+* :func:`lagrange` -- the traditional route, Lagrange's equations from a kinetic energy T, a
+  potential energy V, a Rayleigh dissipation function and the supplied power, written by hand.
+
+Conventions. State ``x = [q, u]``. When the kinematic equations are ``q' = u`` (every model of
+the pendulum family, and whatever :func:`lagrange` returns) the speeds *are* the coordinate
+rates: :attr:`EOM.u` holds ``q'`` itself, so the equations read in ``q, q', q''`` exactly as a
+student writes them. The split into physical terms is::
+
+    M(q) q'' + C(q, q') q' + G(q) = B r + Q(q, q')
+
+``C`` from the Christoffel symbols of ``M`` (so ``M' - 2C`` is skew-symmetric), ``G`` the
+configuration-only forces (gravity, springs), ``B = d forcing / d r`` the actuation map and ``Q``
+what remains: friction and other velocity-dependent non-conservative forces. ``forcing`` is the
+whole right-hand side once ``M q''`` is kept on the left: ``forcing = B r + Q - C q' - G``.
+
+Constraints. Holonomic constraints ``phi(q) = 0`` and nonholonomic ones ``A(q) u + b = 0`` are
+carried as fields (empty for open chains) so that closed loops and rolling contacts add
+multipliers in :mod:`course_lib.statespace` without a new object.
+
+What this module does not do: numeric evaluation (:mod:`course_lib.codegen`) or integration
+(:mod:`course_lib.simulate`). Lagrange's equations are written out here (a few lines of
+``diff``) rather than through ``LagrangesMethod`` because the course's traditional route takes a
+dissipation function and a supplied-power function, which ``LagrangesMethod`` does not accept.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import sympy as sp
+from sympy.physics import mechanics as me
+from sympy.physics.vector.printing import vlatex
+
+from .symbols import t, time_functions, to_dynamic, to_plain
+
+__all__ = ["EOM", "lagrange", "EOMError"]
+
+
+class EOMError(ValueError):
+    """Equations that cannot be formed or split as asked."""
+
+
+def _column(items, what):
+    if items is None:
+        return sp.zeros(0, 1)
+    if isinstance(items, sp.MatrixBase):
+        return items.reshape(len(items), 1) if items.shape[1] != 1 else sp.Matrix(items)
+    if isinstance(items, (sp.Basic, str)):
+        items = [items]
+    try:
+        return sp.Matrix(list(items))
+    except (TypeError, ValueError) as exc:
+        raise EOMError(f"{what} must be a list of SymPy expressions: {exc}") from None
+
+
+class EOM:
+    """Equations of motion ``M(q) u' = forcing`` with kinematics ``q' = qdot(q, u)``.
+
+    Parameters
+    ----------
+    mass_matrix : sympy.Matrix, shape (n, n)
+        ``M(q)``, symmetric positive definite.
+    forcing : sympy.Matrix, shape (n, 1)
+        Everything but ``M u'``, moved to the right-hand side.
+    q : sequence of sympy functions of t
+        Generalized coordinates.
+    u : sequence, optional
+        Generalized speeds; default ``q'`` (Lagrangian coordinates).
+    qdot : sequence, optional
+        ``q'`` as expressions of ``q, u``; default ``u``.
+    inputs : sequence, optional
+        Actuator inputs ``r`` (functions of time or plain symbols).
+    parameters : sequence of sympy.Symbol, optional
+        Constant parameters in the canonical order of a parameter vector ``p``; default: every
+        other free symbol, sorted by name.
+    kinetic_energy, potential_energy : sympy.Expr, optional
+        ``T`` and ``V`` when known (used for energy outputs and checks).
+    holonomic : sequence, optional
+        Holonomic constraints ``phi(q) = 0``.
+    nonholonomic : sequence, optional
+        Nonholonomic constraints, expressions linear in ``u`` that vanish.
+    name : str, optional
+
+    Examples
+    --------
+    >>> from course_lib.models import single_pendulum
+    >>> eom = single_pendulum().eom
+    >>> eom.mass_matrix, eom.gravity
+    (Matrix([[I + a**2*m]]), Matrix([[a*g*m*sin(theta(t))]]))
+    """
+
+    def __init__(self, mass_matrix, forcing, q, u=None, *, qdot=None, inputs=(), parameters=None,
+                 kinetic_energy=None, potential_energy=None, holonomic=None, nonholonomic=None,
+                 name=""):
+        self.q = _column(q, "q")
+        self.u = self.q.diff(t) if u is None else _column(u, "u")
+        self.qdot = self.u if qdot is None else _column(qdot, "qdot")
+        self.mass_matrix = sp.Matrix(mass_matrix)
+        self.forcing = _column(forcing, "forcing")
+        self.inputs = _column(inputs, "inputs")
+        self.holonomic = _column(holonomic, "holonomic constraints")
+        self.nonholonomic = _column(nonholonomic, "nonholonomic constraints")
+        self.kinetic_energy = None if kinetic_energy is None else sp.sympify(kinetic_energy)
+        self.potential_energy = None if potential_energy is None else sp.sympify(potential_energy)
+        self.name = name
+        n = len(self.u)
+        if self.mass_matrix.shape != (n, n):
+            raise EOMError(f"the mass matrix is {self.mass_matrix.shape[0]}x"
+                           f"{self.mass_matrix.shape[1]} but there are {n} speeds u; it must be "
+                           f"{n}x{n}.")
+        if self.forcing.shape != (n, 1):
+            raise EOMError(f"the forcing vector has {len(self.forcing)} entries but there are {n} "
+                           "speeds u; give one entry per equation.")
+        if len(self.qdot) != len(self.q):
+            raise EOMError(f"qdot has {len(self.qdot)} entries for {len(self.q)} coordinates.")
+        if parameters is None:
+            parameters = sorted(self.free_symbols, key=lambda s: s.name)
+        self.parameters = tuple(parameters)
+
+    # --- construction -----------------------------------------------------------------------
+    @classmethod
+    def from_system(cls, system, *, parameters=None, inputs=None, kinetic_energy=None,
+                    potential_energy=None, name="", method=me.KanesMethod):
+        """Form the equations of a :class:`sympy.physics.mechanics.System`.
+
+        When the kinematic equations are ``q' = u`` the speeds are replaced by ``q'``
+        everywhere (energies too), so the result reads in coordinates and their rates.
+        """
+        system.validate_system()
+        system.form_eoms(eom_method=method)
+        M, F = system.mass_matrix, system.forcing
+        q, u = sp.Matrix(system.q), sp.Matrix(system.u)
+        kdes = sp.Matrix(system.kdes)
+        if inputs is None:
+            inputs = sorted(time_functions(F) - set(q) - set(u), key=str)
+        identity = len(q) == len(u) and all(
+            sp.expand(k - (qi.diff(t) - ui)) == 0 for k, qi, ui in zip(kdes, q, u))
+        T, V = kinetic_energy, potential_energy
+        if identity:
+            to_q = {}
+            for qi, ui in zip(q, u):
+                to_q[ui.diff(t)] = qi.diff(t, 2)
+                to_q[ui] = qi.diff(t)
+            sub = (lambda e: None if e is None else sp.sympify(e).xreplace(to_q))
+            return cls(M.xreplace(to_q), F.xreplace(to_q), q, inputs=inputs,
+                       parameters=parameters, kinetic_energy=sub(T), potential_energy=sub(V),
+                       holonomic=system.holonomic_constraints,
+                       nonholonomic=sub(sp.Matrix(system.nonholonomic_constraints)), name=name)
+        qdot_sol = sp.solve(list(kdes), [qi.diff(t) for qi in q], dict=True)[0]
+        return cls(M, F, q, u, qdot=[qdot_sol[qi.diff(t)] for qi in q], inputs=inputs,
+                   parameters=parameters, kinetic_energy=T, potential_energy=V,
+                   holonomic=system.holonomic_constraints,
+                   nonholonomic=system.nonholonomic_constraints, name=name)
+
+    # --- nouns ------------------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """Number of generalized speeds (equations)."""
+        return len(self.u)
+
+    @property
+    def udot(self) -> sp.Matrix:
+        """``u'`` -- the accelerations ``q''`` in Lagrangian coordinates."""
+        return self.u.diff(t)
+
+    @property
+    def lagrangian(self) -> bool:
+        """True when the speeds are the coordinate rates (``u = q'``)."""
+        return list(self.u) == list(self.q.diff(t))
+
+    @property
+    def free_symbols(self) -> set:
+        """Constant symbols of the equations (parameters), not t nor the inputs."""
+        syms = set(self.mass_matrix.free_symbols) | set(self.forcing.free_symbols)
+        return {s for s in syms if s != t} - set(self.inputs)
+
+    @property
+    def equations(self) -> sp.Matrix:
+        """The residual ``M u' - forcing``: the equations of motion are ``equations = 0``."""
+        return self.mass_matrix * self.udot - self.forcing
+
+    def _zero_rates(self):
+        z = {ui.diff(t): 0 for ui in self.u}
+        z.update({ui: 0 for ui in self.u})
+        return z
+
+    @cached_property
+    def coriolis(self) -> sp.Matrix:
+        """``C(q, q')`` from the Christoffel symbols of the first kind.
+
+        ``C[i, j] = sum_k c_ijk q'_k`` with ``c_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2``,
+        the choice for which ``M' - 2 C`` is skew-symmetric.
+        """
+        if not self.lagrangian:
+            raise EOMError("C(q, q') from Christoffel symbols needs u = q'; these equations use "
+                           "other speeds, so the Coriolis/centrifugal split is not defined here.")
+        M, q, qd = self.mass_matrix, list(self.q), list(self.u)
+        if any(M.has(v) for v in qd):
+            raise EOMError("the mass matrix depends on the speeds; it must depend on q only.")
+        n = self.n
+        dM = [M.diff(qk) for qk in q]
+        C = sp.zeros(n, n)
+        for i in range(n):
+            for j in range(n):
+                C[i, j] = sum((dM[k][i, j] + dM[j][i, k] - dM[i][j, k]) * qd[k]
+                              for k in range(n)) / 2
+        return C
+
+    @cached_property
+    def gravity(self) -> sp.Matrix:
+        """``G(q)``: the forces that remain at rest with no input (gravity, springs), left side."""
+        z = self._zero_rates()
+        z.update({r: 0 for r in self.inputs})
+        return -self.forcing.xreplace(z)
+
+    @cached_property
+    def actuation(self) -> sp.Matrix:
+        """``B = d forcing / d r``: how the inputs enter (n x number of inputs)."""
+        if not len(self.inputs):
+            return sp.zeros(self.n, 0)
+        return self.forcing.jacobian(self.inputs)
+
+    @cached_property
+    def other_forces(self) -> sp.Matrix:
+        """``Q = forcing + C q' + G - B r``: friction and other non-conservative forces."""
+        rest = self.forcing + self.coriolis * self.u + self.gravity - self.actuation * self.inputs
+        return rest.applyfunc(lambda e: sp.expand(e))
+
+    def accelerations(self, simplify: bool = False) -> sp.Matrix:
+        """``u' = M^-1 forcing`` solved symbolically (LU); only sensible for a few DOF."""
+        acc = self.mass_matrix.LUsolve(self.forcing)
+        return acc.applyfunc(sp.simplify) if simplify else acc
+
+    # --- transformations --------------------------------------------------------------------
+    def subs(self, values, *, name=None) -> "EOM":
+        """The same equations with some symbols replaced (e.g. ``{I2: 0}``)."""
+        values = dict(values)
+        f = lambda e: None if e is None else sp.sympify(e).subs(values)
+        params = [p for p in self.parameters if p not in values]
+        return EOM(self.mass_matrix.subs(values), self.forcing.subs(values), self.q, self.u,
+                   qdot=self.qdot.subs(values), inputs=self.inputs, parameters=params,
+                   kinetic_energy=f(self.kinetic_energy), potential_energy=f(self.potential_energy),
+                   holonomic=self.holonomic.subs(values), nonholonomic=self.nonholonomic.subs(values),
+                   name=self.name if name is None else name)
+
+    def plain(self, expr=None):
+        """``expr`` (default: the residual ``M q'' - forcing``) with plain symbols ``theta_dot``."""
+        return to_plain(self.equations if expr is None else expr)
+
+    # --- display ----------------------------------------------------------------------------
+    def _latex_body(self):
+        return (vlatex(self.mass_matrix) + vlatex(self.udot) + " = " + vlatex(self.forcing))
+
+    def _repr_latex_(self):
+        return "$\\displaystyle " + self._latex_body() + "$"
+
+    def __repr__(self):
+        name = f" {self.name}" if self.name else ""
+        return (f"<EOM{name}: {self.n} equations in q = {[str(to_plain(x)) for x in self.q]}, "
+                f"inputs = {[str(to_plain(r)) for r in self.inputs]}>")
+
+
+def _names(seq):
+    out = []
+    for s in seq:
+        if isinstance(s, str):
+            out.append(s)
+        elif isinstance(s, sp.Symbol):
+            out.append(s.name)
+        elif isinstance(s, sp.core.function.AppliedUndef):
+            out.append(type(s).__name__)
+        else:
+            raise EOMError(f"{s!r} is not a coordinate: give names, symbols or functions of t.")
+    return out
+
+
+def lagrange(T, V, q, *, dissipation=0, power=0, inputs=(), parameters=None, name="") -> EOM:
+    """Lagrange's equations from energies written by hand.
+
+    ``d/dt(dL/dq') - dL/dq = dPi/dq' - dD/dq'`` with ``L = T - V``, ``D`` the Rayleigh
+    dissipation function and ``Pi`` the power supplied by the inputs (e.g. ``tau1*theta1_dot``).
+
+    Parameters
+    ----------
+    T, V : sympy.Expr
+        Kinetic and potential energy, in functions of time (``theta(t)``, ``theta(t).diff(t)``)
+        or in plain symbols (``theta``, ``theta_dot``).
+    q : sequence
+        The coordinates: names, plain symbols or functions of t.
+    dissipation : sympy.Expr, optional
+        Rayleigh dissipation function ``D(q, q')`` (``b*theta_dot**2/2`` for viscous friction).
+    power : sympy.Expr, optional
+        Supplied power ``Pi(q, q', r)``; ``dPi/dq'`` are the generalized input forces.
+    inputs : sequence, optional
+        Names or symbols of the inputs appearing in ``power`` (they become functions of t).
+
+    Returns
+    -------
+    EOM
+        In functions of time, Lagrangian coordinates (``u = q'``).
+
+    Examples
+    --------
+    >>> import sympy as sp
+    >>> m, a, I, g = sp.symbols("m a I g")
+    >>> th, thd = sp.symbols("theta theta_dot")
+    >>> eom = lagrange((I + m*a**2)*thd**2/2, -m*g*a*sp.cos(th), ["theta"])
+    >>> eom.mass_matrix, eom.forcing
+    (Matrix([[I + a**2*m]]), Matrix([[-a*g*m*sin(theta(t))]]))
+    """
+    qnames = _names(q)
+    if not qnames:
+        raise EOMError("give at least one coordinate q.")
+    rnames = _names(inputs)
+    dyn = lambda e: to_dynamic(sp.sympify(e), qnames + rnames)
+    T, V, D, P = dyn(T), dyn(V), dyn(dissipation), dyn(power)
+    qs = [sp.Function(n)(t) for n in qnames]
+    qd = [qi.diff(t) for qi in qs]
+    qdd = [qi.diff(t, 2) for qi in qs]
+    L = T - V
+    E = sp.Matrix([L.diff(v).diff(t) - L.diff(x) - P.diff(v) + D.diff(v)
+                   for x, v in zip(qs, qd)])
+    M = E.jacobian(qdd)
+    F = -E.xreplace({a: 0 for a in qdd})
+    if any(M.has(a) for a in qdd):
+        raise EOMError("the equations are not linear in the accelerations; check T.")
+    F = F.applyfunc(sp.expand)
+    M = M.applyfunc(sp.expand)
+    return EOM(M, F, qs, inputs=[sp.Function(n)(t) for n in rnames], parameters=parameters,
+               kinetic_energy=T, potential_energy=V, name=name)

@@ -1,0 +1,233 @@
+"""The :class:`Model` object every catalogue function returns, and its named parameters.
+
+A model is a mechanism built on :mod:`sympy.physics.mechanics` (a ``System`` with bodies,
+coordinates ``q``, speeds ``u``, kinematic equations and loads) plus what a course needs around
+it: named physical parameters with units and default values, the actuator inputs, the kinetic
+and potential energy, points to draw, and declared outputs (reaction forces, tip positions).
+Its equations of motion are formed on demand and cached (:attr:`Model.eom`).
+
+This module does not define any mechanism; the families live in the sibling modules.
+"""
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["Parameter", "Link", "Model", "UnknownParameterError"]
+
+
+class UnknownParameterError(KeyError):
+    """A parameter name that the model does not have."""
+
+    def __str__(self):  # KeyError would quote the message
+        return str(self.args[0])
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A named physical constant of a model.
+
+    Attributes
+    ----------
+    symbol : sympy.Symbol
+        The symbol used in the equations (its name is the parameter's name).
+    description : str
+        What the parameter means, in words.
+    unit : str
+        SI unit, e.g. ``"kg m^2"``.
+    default : float
+        A physically sensible default value in that unit.
+    """
+
+    symbol: sp.Symbol
+    description: str
+    unit: str
+    default: float
+
+    @property
+    def name(self) -> str:
+        return self.symbol.name
+
+
+@dataclass(frozen=True)
+class Link:
+    """What role each parameter plays for one rigid link (used by drawings and mutations).
+
+    Attributes
+    ----------
+    index : int
+        1-based link number.
+    coordinate : sympy.Function
+        The coordinate that turns this link (its joint angle or absolute angle).
+    mass, inertia, com, length : sympy.Symbol or None
+        Mass, central moment of inertia about the joint axis, distance from the joint to the
+        centre of mass along the link, and joint-to-joint length.
+    """
+
+    index: int
+    coordinate: Any
+    mass: Any = None
+    inertia: Any = None
+    com: Any = None
+    length: Any = None
+
+
+def _suggest(name: str, names) -> str:
+    close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
+    if not close:
+        lower = {n.lower(): n for n in names}
+        if name.lower() in lower:
+            close = [lower[name.lower()]]
+    return f" Did you mean {close[0]!r}?" if close else ""
+
+
+@dataclass(eq=False)
+class Model:
+    """A multibody model of the catalogue.
+
+    Attributes
+    ----------
+    name : str
+        Short human-readable name, e.g. ``"double pendulum (relative angles)"``.
+    system : sympy.physics.mechanics.System
+        The mechanism: bodies, coordinates, speeds, kinematic equations and loads.
+    parameters : tuple of Parameter
+        Physical constants in their canonical order (the order of a parameter vector ``p``).
+    inputs : tuple of sympy.Symbol
+        Actuator inputs ``r`` (joint torques, motor voltage), in the order of the input vector.
+    kinetic_energy, potential_energy : sympy.Expr
+        ``T(q, u)`` and ``V(q)``; with ``u = q'`` they are written with the speeds ``u``.
+    points : dict of str to tuple of sympy.Expr
+        Named points (planar x, y or spatial x, y, z in the inertial frame) used for drawing.
+    outputs : dict of str to sympy.Expr
+        Declared outputs: expressions in q, u, u', r, t and the parameters (e.g. pivot reaction).
+    options : dict
+        The keyword arguments the model was built with (to rebuild variants and mutations).
+    builder : callable
+        The catalogue function that built the model, ``builder(**options)`` rebuilds it.
+    links : tuple of Link
+        The parameter roles per rigid link.
+    gravity : sympy.Symbol or None
+        The symbol of the gravitational acceleration.
+    """
+
+    name: str
+    system: Any
+    parameters: tuple
+    inputs: tuple = ()
+    kinetic_energy: sp.Expr = sp.S.Zero
+    potential_energy: sp.Expr = sp.S.Zero
+    points: dict = field(default_factory=dict)
+    outputs: dict = field(default_factory=dict)
+    options: dict = field(default_factory=dict)
+    builder: Callable | None = None
+    description: str = ""
+    links: tuple = ()
+    gravity: Any = None
+    _eom: Any = field(default=None, repr=False)
+
+    # --- nouns -----------------------------------------------------------------------------
+    @property
+    def q(self) -> sp.Matrix:
+        """Generalized coordinates (functions of time), independent first."""
+        return self.system.q
+
+    @property
+    def u(self) -> sp.Matrix:
+        """Generalized speeds (functions of time)."""
+        return self.system.u
+
+    @property
+    def frame(self):
+        """The inertial (Newtonian) reference frame."""
+        return self.system.frame
+
+    @property
+    def symbols(self) -> dict:
+        """Every parameter symbol by name."""
+        return {p.name: p.symbol for p in self.parameters}
+
+    @property
+    def parameter_names(self) -> list[str]:
+        return [p.name for p in self.parameters]
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.system.u_ind)
+
+    def parameter(self, name: str) -> Parameter:
+        """The :class:`Parameter` called ``name``; a clear error for an unknown name."""
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise UnknownParameterError(
+            f"{self.name} has no parameter {name!r}.{_suggest(name, self.parameter_names)} "
+            f"Its parameters are: {', '.join(self.parameter_names)}.")
+
+    def __getitem__(self, name: str) -> sp.Symbol:
+        """The symbol of a parameter: ``model['m1']``."""
+        return self.parameter(name).symbol
+
+    # --- parameter values -------------------------------------------------------------------
+    def defaults(self) -> dict[str, float]:
+        """Default parameter values by name."""
+        return {p.name: p.default for p in self.parameters}
+
+    def parameter_values(self, values: Mapping[str, float] | None = None, /, **overrides) -> np.ndarray:
+        """The parameter vector ``p`` in canonical order: defaults updated by ``values``/``overrides``.
+
+        Keys may be names or symbols. Unknown names raise :class:`UnknownParameterError`.
+
+        Examples
+        --------
+        >>> from course_lib.models import single_pendulum
+        >>> model = single_pendulum()
+        >>> model.parameter_values(m=2.0)[0]
+        np.float64(2.0)
+        """
+        vals = self.defaults()
+        merged = dict(values or {})
+        merged.update(overrides)
+        for key, value in merged.items():
+            name = key.name if isinstance(key, sp.Symbol) else str(key)
+            self.parameter(name)  # raises for unknown names
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise TypeError(f"Parameter {name!r} of {self.name} must be a number, "
+                                f"got {value!r} ({type(value).__name__}).") from None
+            if not np.isfinite(value):
+                raise ValueError(f"Parameter {name!r} of {self.name} must be finite, got {value}.")
+            vals[name] = value
+        return np.array([vals[p.name] for p in self.parameters], dtype=float)
+
+    def parameter_table(self) -> str:
+        """Markdown table of the parameters (name, meaning, unit, default)."""
+        rows = ["| symbol | meaning | unit | default |", "|---|---|---|---|"]
+        rows += [f"| `{p.name}` | {p.description} | {p.unit} | {p.default:g} |" for p in self.parameters]
+        return "\n".join(rows)
+
+    # --- equations of motion ----------------------------------------------------------------
+    @property
+    def eom(self):
+        """The equations of motion (:class:`course_lib.eom.EOM`), formed once and cached."""
+        if self._eom is None:
+            from ..eom import EOM
+            self._eom = EOM.from_system(self.system, parameters=[p.symbol for p in self.parameters],
+                                        inputs=self.inputs, kinetic_energy=self.kinetic_energy,
+                                        potential_energy=self.potential_energy, name=self.name)
+        return self._eom
+
+    def variant(self, **changes) -> "Model":
+        """The same family rebuilt with some options changed (e.g. ``angles="absolute"``)."""
+        if self.builder is None:
+            raise TypeError(f"{self.name} was not built by a catalogue function; it has no variants.")
+        return self.builder(**{**self.options, **changes})
+
+    def __repr__(self):
+        return (f"<Model {self.name}: q = {list(self.q)}, {len(self.parameters)} parameters, "
+                f"inputs = {list(self.inputs)}>")
