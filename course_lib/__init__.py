@@ -2,11 +2,11 @@
 
 Import it in notebooks as ``import course_lib as cl``.
 """
-from . import models
+from . import codegen, models
 from .eom import EOM, lagrange
 from .models import double_pendulum, pendulum_chain, single_pendulum
 from .symbols import to_dynamic, to_plain
 
 __version__ = "0.1.0"
-__all__ = ["models", "EOM", "lagrange", "single_pendulum", "double_pendulum", "pendulum_chain",
+__all__ = ["codegen", "models", "EOM", "lagrange", "single_pendulum", "double_pendulum", "pendulum_chain",
            "to_plain", "to_dynamic"]

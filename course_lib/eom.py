@@ -80,7 +80,8 @@ class EOM:
         Constant parameters in the canonical order of a parameter vector ``p``; default: every
         other free symbol, sorted by name.
     kinetic_energy, potential_energy : sympy.Expr, optional
-        ``T`` and ``V`` when known (used for energy outputs and checks).
+        ``T`` and ``V`` when known (used for energy outputs and checks), or functions returning
+        them, called on first use.
     holonomic : sequence, optional
         Holonomic constraints ``phi(q) = 0``.
     nonholonomic : sequence, optional
@@ -106,8 +107,8 @@ class EOM:
         self.inputs = _column(inputs, "inputs")
         self.holonomic = _column(holonomic, "holonomic constraints")
         self.nonholonomic = _column(nonholonomic, "nonholonomic constraints")
-        self.kinetic_energy = None if kinetic_energy is None else sp.sympify(kinetic_energy)
-        self.potential_energy = None if potential_energy is None else sp.sympify(potential_energy)
+        self._energy = {"T": kinetic_energy, "V": potential_energy}
+        self._rates = {}
         self.name = name
         n = len(self.u)
         if self.mass_matrix.shape != (n, n):
@@ -147,11 +148,13 @@ class EOM:
             for qi, ui in zip(q, u):
                 to_q[ui.diff(t)] = qi.diff(t, 2)
                 to_q[ui] = qi.diff(t)
-            sub = (lambda e: None if e is None else sp.sympify(e).xreplace(to_q))
-            return cls(M.xreplace(to_q), F.xreplace(to_q), q, inputs=inputs,
-                       parameters=parameters, kinetic_energy=sub(T), potential_energy=sub(V),
-                       holonomic=system.holonomic_constraints,
-                       nonholonomic=sub(sp.Matrix(system.nonholonomic_constraints)), name=name)
+            eom = cls(M.xreplace(to_q), F.xreplace(to_q), q, inputs=inputs,
+                      parameters=parameters, kinetic_energy=T, potential_energy=V,
+                      holonomic=system.holonomic_constraints,
+                      nonholonomic=sp.Matrix(system.nonholonomic_constraints).xreplace(to_q),
+                      name=name)
+            eom._rates = to_q   # energies given lazily may still be written with u
+            return eom
         qdot_sol = sp.solve(list(kdes), [qi.diff(t) for qi in q], dict=True)[0]
         return cls(M, F, q, u, qdot=[qdot_sol[qi.diff(t)] for qi in q], inputs=inputs,
                    parameters=parameters, kinetic_energy=T, potential_energy=V,
@@ -159,6 +162,25 @@ class EOM:
                    nonholonomic=system.nonholonomic_constraints, name=name)
 
     # --- nouns ------------------------------------------------------------------------------
+    def _energy_of(self, key):
+        value = self._energy[key]
+        if callable(value):
+            value = value()
+        if value is not None:
+            value = sp.sympify(value).xreplace(self._rates) if self._rates else sp.sympify(value)
+        self._energy[key] = value
+        return value
+
+    @property
+    def kinetic_energy(self):
+        """Kinetic energy ``T`` when known, else None."""
+        return self._energy_of("T")
+
+    @property
+    def potential_energy(self):
+        """Potential energy ``V`` when known, else None."""
+        return self._energy_of("V")
+
     @property
     def n(self) -> int:
         """Number of generalized speeds (equations)."""
@@ -241,11 +263,12 @@ class EOM:
     def subs(self, values, *, name=None) -> "EOM":
         """The same equations with some symbols replaced (e.g. ``{I2: 0}``)."""
         values = dict(values)
-        f = lambda e: None if e is None else sp.sympify(e).subs(values)
+        f = lambda key: (lambda: None if self._energy_of(key) is None
+                         else self._energy_of(key).subs(values))
         params = [p for p in self.parameters if p not in values]
         return EOM(self.mass_matrix.subs(values), self.forcing.subs(values), self.q, self.u,
                    qdot=self.qdot.subs(values), inputs=self.inputs, parameters=params,
-                   kinetic_energy=f(self.kinetic_energy), potential_energy=f(self.potential_energy),
+                   kinetic_energy=f("T"), potential_energy=f("V"),
                    holonomic=self.holonomic.subs(values), nonholonomic=self.nonholonomic.subs(values),
                    name=self.name if name is None else name)
 

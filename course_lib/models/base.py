@@ -99,12 +99,10 @@ class Model:
         Physical constants in their canonical order (the order of a parameter vector ``p``).
     inputs : tuple of sympy.Symbol
         Actuator inputs ``r`` (joint torques, motor voltage), in the order of the input vector.
-    kinetic_energy, potential_energy : sympy.Expr
-        ``T(q, u)`` and ``V(q)``; with ``u = q'`` they are written with the speeds ``u``.
-    points : dict of str to tuple of sympy.Expr
-        Named points (planar x, y or spatial x, y, z in the inertial frame) used for drawing.
-    outputs : dict of str to sympy.Expr
-        Declared outputs: expressions in q, u, u', r, t and the parameters (e.g. pivot reaction).
+    derived : dict
+        ``kinetic_energy``, ``potential_energy``, ``points`` and ``outputs`` (see the properties
+        of the same names), each given as a value or as a function that computes it on first use
+        (they cost as much as the equations themselves for long chains).
     options : dict
         The keyword arguments the model was built with (to rebuild variants and mutations).
     builder : callable
@@ -119,16 +117,41 @@ class Model:
     system: Any
     parameters: tuple
     inputs: tuple = ()
-    kinetic_energy: sp.Expr = sp.S.Zero
-    potential_energy: sp.Expr = sp.S.Zero
-    points: dict = field(default_factory=dict)
-    outputs: dict = field(default_factory=dict)
+    derived: dict = field(default_factory=dict, repr=False)
     options: dict = field(default_factory=dict)
     builder: Callable | None = None
     description: str = ""
     links: tuple = ()
     gravity: Any = None
     _eom: Any = field(default=None, repr=False)
+
+    # --- derived quantities, computed on first use -------------------------------------------
+    def _derived(self, key, default):
+        value = self.derived.get(key, default)
+        if callable(value):
+            value = value()
+            self.derived[key] = value
+        return value
+
+    @property
+    def kinetic_energy(self) -> sp.Expr:
+        """Kinetic energy ``T(q, q')`` (speeds written as coordinate rates where u = q')."""
+        return self._derived("kinetic_energy", sp.S.Zero)
+
+    @property
+    def potential_energy(self) -> sp.Expr:
+        """Potential energy ``V(q)`` (gravity, springs)."""
+        return self._derived("potential_energy", sp.S.Zero)
+
+    @property
+    def points(self) -> dict:
+        """Named points (planar x, y or spatial x, y, z in the inertial frame) for drawing."""
+        return self._derived("points", {})
+
+    @property
+    def outputs(self) -> dict:
+        """Declared outputs: expressions in q, q', q'', r, t and the parameters (e.g. pivot force)."""
+        return self._derived("outputs", {})
 
     # --- nouns -----------------------------------------------------------------------------
     @property
@@ -218,8 +241,10 @@ class Model:
         if self._eom is None:
             from ..eom import EOM
             self._eom = EOM.from_system(self.system, parameters=[p.symbol for p in self.parameters],
-                                        inputs=self.inputs, kinetic_energy=self.kinetic_energy,
-                                        potential_energy=self.potential_energy, name=self.name)
+                                        inputs=self.inputs,
+                                        kinetic_energy=lambda: self.kinetic_energy,
+                                        potential_energy=lambda: self.potential_energy,
+                                        name=self.name)
         return self._eom
 
     def variant(self, **changes) -> "Model":

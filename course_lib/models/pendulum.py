@@ -53,7 +53,6 @@ def _planar_chain(n, *, angles, friction, torque, single):
     params = []
     q, u, inputs = [], [], []
     bodies, frames, joints, links = [], [N], [O], []
-    V = sp.S.Zero
     for i in range(1, n + 1):
         s = sfx(i)
         m, L, a, I = sp.symbols(f"m{s} L{s} a{s} I{s}")
@@ -84,7 +83,6 @@ def _planar_chain(n, *, angles, friction, torque, single):
         body = me.RigidBody(f"link{i}", G, A, m, (me.inertia(A, 0, 0, I), G))
         links.append(Link(i, qi, mass=m, inertia=I, com=a, length=L))
         bodies.append(body)
-        V += m * g * G.pos_from(O).dot(N.y)
 
         rel_rate = ui if (angles == "relative" or i == 1) else ui - u[-2]
         parent = frames[-1]
@@ -107,26 +105,35 @@ def _planar_chain(n, *, angles, friction, torque, single):
     system.add_bodies(*bodies)
     system.apply_uniform_gravity(-g * N.y)
 
-    T = sum((b.kinetic_energy(N) for b in bodies), sp.S.Zero)
-    points = {"O": (sp.S.Zero, sp.S.Zero)}
-    for i, P in enumerate(joints[1:], start=1):
-        label = "tip" if i == n else f"P{i + 1}"
-        r = P.pos_from(O)
-        points[label] = (r.dot(N.x), r.dot(N.y))
-    # Force of the ground on link 1 at the pivot: the chain's momentum balance.
-    R = sum((b.mass * b.masscenter.acc(N) for b in bodies), 0 * N.x) + sum(
-        (b.mass for b in bodies), sp.S.Zero) * g * N.y
-    tip_vel = joints[-1].vel(N)
-    # u_i = theta_i' by the kinematic equations: write outputs in coordinate rates.
+    # u_i = theta_i' by the kinematic equations: derived quantities use coordinate rates.
     rates = {ui.diff(): qi.diff(me.dynamicsymbols._t, 2) for qi, ui in zip(q, u)}
     rates.update({ui: qi.diff() for qi, ui in zip(q, u)})
-    outputs = {
-        "R_x": R.dot(N.x).xreplace(rates),
-        "R_y": R.dot(N.y).xreplace(rates),
-        "v_tip": sp.sqrt(tip_vel.dot(tip_vel)).xreplace(rates),
-    }
-    extra = dict(links=tuple(links), gravity=g)
-    return system, tuple(params), tuple(inputs), T, V, points, outputs, extra
+
+    def kinetic_energy():
+        return sum((b.kinetic_energy(N) for b in bodies), sp.S.Zero).xreplace(rates)
+
+    def potential_energy():
+        return sum((b.mass * g * b.masscenter.pos_from(O).dot(N.y) for b in bodies), sp.S.Zero)
+
+    def points():
+        pts = {"O": (sp.S.Zero, sp.S.Zero)}
+        for i, P in enumerate(joints[1:], start=1):
+            r = P.pos_from(O)
+            pts["tip" if i == n else f"P{i + 1}"] = (r.dot(N.x), r.dot(N.y))
+        return pts
+
+    def outputs():
+        # Force of the ground on link 1 at the pivot: the chain's momentum balance.
+        R = sum((b.mass * b.masscenter.acc(N) for b in bodies), 0 * N.x) + sum(
+            (b.mass for b in bodies), sp.S.Zero) * g * N.y
+        tip_vel = joints[-1].vel(N)
+        return {"R_x": R.dot(N.x).xreplace(rates), "R_y": R.dot(N.y).xreplace(rates),
+                "v_tip": sp.sqrt(tip_vel.dot(tip_vel)).xreplace(rates)}
+
+    derived = dict(kinetic_energy=kinetic_energy, potential_energy=potential_energy,
+                   points=points, outputs=outputs)
+    extra = dict(links=tuple(links), gravity=g, derived=derived)
+    return system, tuple(params), tuple(inputs), extra
 
 
 def pendulum_chain(n: int = 3, *, angles: str = "relative", friction: bool = False,
@@ -157,11 +164,10 @@ def pendulum_chain(n: int = 3, *, angles: str = "relative", friction: bool = Fal
     >>> chain.parameter_names[:4], chain.n_dof
     (['m1', 'L1', 'a1', 'I1'], 3)
     """
-    system, params, inputs, T, V, points, outputs, extra = _planar_chain(
+    system, params, inputs, extra = _planar_chain(
         n, angles=angles, friction=friction, torque=torque, single=False)
     return Model(name=f"{n}-link pendulum chain ({angles} angles)", system=system,
-                 parameters=params, inputs=inputs, kinetic_energy=T, potential_energy=V,
-                 points=points, outputs=outputs, builder=pendulum_chain,
+                 parameters=params, inputs=inputs, builder=pendulum_chain,
                  options=dict(n=n, angles=angles, friction=friction, torque=torque),
                  description="planar chain of compound links joined by revolute joints", **extra)
 
@@ -197,11 +203,10 @@ def single_pendulum(*, friction: bool = False, torque: bool = False) -> Model:
     >>> single_pendulum().eom.mass_matrix
     Matrix([[I + a**2*m]])
     """
-    system, params, inputs, T, V, points, outputs, extra = _planar_chain(
+    system, params, inputs, extra = _planar_chain(
         1, angles="relative", friction=friction, torque=torque, single=True)
     return Model(name="single compound pendulum", system=system, parameters=params,
-                 inputs=inputs, kinetic_energy=T, potential_energy=V, points=points,
-                 outputs=outputs, builder=single_pendulum,
+                 inputs=inputs, builder=single_pendulum,
                  options=dict(friction=friction, torque=torque),
                  description="one rigid link with mass and rotational inertia on a fixed pivot",
                  **extra)
