@@ -14,7 +14,10 @@ small mechanism. Here the expressions are still printed by SymPy's own printers 
 subexpression elimination (``sympy.cse``), but they are wrapped in a scalar function that
 unpacks the state once and solves ``M u' = forcing`` with a fully unrolled LDL^T factorisation
 (``M`` is symmetric positive definite; no symbolic inversion). Above :data:`UNROLL_MAX` speeds the
-factorisation is left to NumPy. C and MATLAB/Octave export use ``sympy.printing`` (``ccode``,
+factorisation is left to NumPy. For up to :data:`TRIG_MERGE_MAX` speeds, products of sines and
+cosines are first merged into functions of sums (``sin a cos b + cos a sin b -> sin(a + b)``,
+SymPy's ``fu.TR10i``): it saves trigonometric calls and costs too much for longer chains.
+C and MATLAB/Octave export use ``sympy.printing`` (``ccode``,
 ``octave_code``) with the same cse; the C solve is a short Cholesky loop.
 
 What this module does not do: integration (:mod:`course_lib.simulate`) or symbolic work on the
@@ -32,6 +35,7 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.octave import OctaveCodePrinter
 from sympy.printing.pycode import PythonCodePrinter
+from sympy.simplify.fu import TR10i
 
 from .eom import EOM
 from .symbols import t as _t, to_plain
@@ -40,6 +44,7 @@ __all__ = ["numeric", "NumericModel", "SingularMassMatrixError", "c_source", "oc
            "UNROLL_MAX"]
 
 UNROLL_MAX = 6
+TRIG_MERGE_MAX = 3
 
 
 class SingularMassMatrixError(np.linalg.LinAlgError):
@@ -94,6 +99,8 @@ class _Layout:
 
     def sub(self, expr):
         expr = sp.sympify(expr).xreplace(self.mapping)
+        if self.n <= TRIG_MERGE_MAX:
+            expr = TR10i(expr)
         left = {s for s in expr.free_symbols if s not in set(self.mapping.values())}
         fun = {f for f in expr.atoms(sp.Function) if isinstance(f, sp.core.function.AppliedUndef)}
         if left or fun or expr.has(sp.Derivative):
@@ -110,6 +117,12 @@ class _PyPrinter(PythonCodePrinter):
 
     def _print_Symbol(self, expr):
         return expr.name
+
+    def _print_Pow(self, expr, rational=False):
+        # x*x is about twice as fast as x**2 on Python floats
+        if expr.exp == 2 and expr.base.is_Symbol:
+            return f"{expr.base.name}*{expr.base.name}"
+        return super()._print_Pow(expr, rational=rational)
 
 
 _PY = _PyPrinter()
@@ -135,7 +148,9 @@ def _unpack(lay, with_r=True):
         lines.append(f"    {ps}{',' if len(lay.p) == 1 else ''} = _tolist(p)")
     if lay.r and with_r:
         rs = ", ".join(s.name for s in lay.r)
-        lines.append(f"    {rs}{',' if len(lay.r) == 1 else ''} = _tolist(r)")
+        zeros = ", ".join("0.0" for _ in lay.r)
+        lines.append(f"    {rs}{',' if len(lay.r) == 1 else ''} = "
+                     f"_tolist(r) if r is not None else ({zeros},)")
     return lines
 
 
@@ -229,8 +244,9 @@ class NumericModel:
         src.append(self._outputs_source(lay, outputs))
         self.source = "\n\n".join(src) + "\n"
         exec(compile(self.source, f"<course_lib generated: {name}>", "exec"), ns)
-        self._rhs, self._mass = ns["rhs"], ns["mass_matrix"]
-        self._forcing, self._energy, self._outputs = ns["forcing"], ns["energy"], ns["outputs"]
+        # the generated functions are the public methods: no wrapper on the hot path
+        self.rhs, self.mass_matrix = ns["rhs"], ns["mass_matrix"]
+        self.forcing, self.energy, self.outputs = ns["forcing"], ns["energy"], ns["outputs"]
 
     # --- source generation ------------------------------------------------------------------
     def _mf_assignments(self, lay):
@@ -303,33 +319,21 @@ class NumericModel:
         lines.append(f"    return {{{body}}}")
         return "\n".join(lines)
 
-    # --- public calls -----------------------------------------------------------------------
-    def _r(self, r):
-        if not self.input_names:
-            return ()
-        if r is None:
-            return [0.0] * len(self.input_names)
-        return r
+    # --- public calls (documented here, bound in __init__ to the generated functions) --------
+    def rhs(self, t, x, r, p):  # pragma: no cover - replaced per instance
+        """``[q', u']`` at time ``t``, state ``x``, inputs ``r`` (None: all zero), parameters ``p``."""
 
-    def rhs(self, t, x, r, p):
-        """``[q', u']`` at time ``t``, state ``x``, inputs ``r`` and parameters ``p``."""
-        return self._rhs(t, x, self._r(r), p)
-
-    def mass_matrix(self, x, p):
+    def mass_matrix(self, x, p):  # pragma: no cover
         """``M(q)`` as an (n, n) array."""
-        return self._mass(x, p)
 
-    def forcing(self, t, x, r, p):
+    def forcing(self, t, x, r, p):  # pragma: no cover
         """The forcing vector (n,)."""
-        return self._forcing(t, x, self._r(r), p)
 
-    def energy(self, x, p):
+    def energy(self, x, p):  # pragma: no cover
         """Kinetic and potential energy ``(T, V)`` in J."""
-        return self._energy(x, p)
 
-    def outputs(self, t, x, r, p):
+    def outputs(self, t, x, r, p):  # pragma: no cover
         """The declared outputs by name."""
-        return self._outputs(t, x, self._r(r), p)
 
     def params(self, values=None, /, **overrides) -> np.ndarray:
         """Parameter vector from defaults and overrides (names), in canonical order."""
