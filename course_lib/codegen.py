@@ -26,9 +26,7 @@ equations (:mod:`course_lib.eom`).
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import sympy as sp
@@ -310,7 +308,7 @@ class NumericModel:
         lines += _unpack(lay)
         if needs_acc:
             nq = lay.nq
-            lines.append(f"    _xd = rhs(t, x, r, p)")
+            lines.append("    _xd = rhs(t, x, r, p)")
             lines.append("    " + ", ".join(a.name for a in lay.udot) +
                          ("," if lay.n == 1 else "") + f" = _xd[{nq}:].tolist()")
         reps, red = _cse(named)
@@ -366,26 +364,29 @@ class NumericModel:
                 f"parameters {self.parameter_names}, inputs {self.input_names}>")
 
 
-_CACHE: "weakref.WeakKeyDictionary[Any, NumericModel]" = weakref.WeakKeyDictionary()
-
-
 def numeric(system, *, parameters=None) -> NumericModel:
-    """Compile the numeric functions of a Model or EOM (cached per object).
+    """Compile the numeric functions of a Model or EOM (cached on that object).
 
     Parameters
     ----------
     system : Model or EOM
     parameters : sequence of sympy.Symbol, optional
-        Parameter order for ``p``; default the model's canonical order.
+        Parameter order for ``p``; default the model's canonical order (not cached).
+
+    Notes
+    -----
+    The generated code calls :mod:`math`, so a state far out of range raises ``ValueError``
+    ("math domain error") or ``OverflowError`` instead of returning NaN;
+    :func:`course_lib.simulate` turns both into a :class:`~course_lib.SimulationError`.
     """
     model, eom = _as_eom(system)
-    key = model if model is not None else eom
-    if parameters is None and key in _CACHE:
-        return _CACHE[key]
+    owner = model if model is not None else eom
+    if parameters is None and getattr(owner, "_numeric", None) is not None:
+        return owner._numeric
     num = NumericModel(eom, model=model, parameters=parameters,
                        name=(model.name if model is not None else eom.name) or "model")
     if parameters is None:
-        _CACHE[key] = num
+        owner._numeric = num   # lives and dies with the model: no global cache to leak
     return num
 
 
@@ -450,7 +451,7 @@ def c_source(system, *, name=None) -> str:
         f"int {prefix}_rhs(double t, const double *x, const double *r, const double *p, "
         "double *xdot) {",
         f"    double M[{n * n}], F[{n}], a[{n}];",
-        f"    int i, j, k;",
+        "    int i, j, k;",
         f"    {prefix}_mass_matrix(x, p, M);",
         f"    {prefix}_forcing(t, x, r, p, F);",
         f"    {prefix}_qdot(t, x, r, p, xdot);",

@@ -175,7 +175,7 @@ def test_octave_source_has_one_function_per_file():
     files = codegen.octave_source(cl.single_pendulum(), name="sp")
     assert sorted(files) == ["sp_forcing.m", "sp_mass_matrix.m", "sp_rhs.m"]
     for fname, text in files.items():
-        assert text.startswith(f"function ") and fname[:-2] + "(" in text.splitlines()[0]
+        assert text.startswith("function ") and fname[:-2] + "(" in text.splitlines()[0]
         assert text.rstrip().endswith("end")
 
 
