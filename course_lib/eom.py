@@ -53,8 +53,11 @@ def _column(items, what):
         return items.reshape(len(items), 1) if items.shape[1] != 1 else sp.Matrix(items)
     if isinstance(items, (sp.Basic, str)):
         items = [items]
+    items = list(items)
+    if not items:
+        return sp.zeros(0, 1)
     try:
-        return sp.Matrix(list(items))
+        return sp.Matrix(items)
     except (TypeError, ValueError) as exc:
         raise EOMError(f"{what} must be a list of SymPy expressions: {exc}") from None
 
@@ -140,8 +143,10 @@ class EOM:
         kdes = sp.Matrix(system.kdes)
         if inputs is None:
             inputs = sorted(time_functions(F) - set(q) - set(u), key=str)
-        identity = len(q) == len(u) and all(
-            sp.expand(k - (qi.diff(t) - ui)) == 0 for k, qi, ui in zip(kdes, q, u))
+        # q' = u, written either way round (joints write u - q', by hand one writes q' - u)
+        identity = len(q) == len(u) == len(kdes) and all(
+            sp.expand(k - (qi.diff(t) - ui)) == 0 or sp.expand(k + (qi.diff(t) - ui)) == 0
+            for k, qi, ui in zip(kdes, q, u))
         T, V = kinetic_energy, potential_energy
         if identity:
             to_q = {}
@@ -290,6 +295,8 @@ class EOM:
 
 
 def _names(seq):
+    if isinstance(seq, (str, sp.Basic)):   # lagrange(T, V, "theta"): one coordinate
+        seq = [seq]
     out = []
     for s in seq:
         if isinstance(s, str):
@@ -346,6 +353,15 @@ def lagrange(T, V, q, *, dissipation=0, power=0, inputs=(), parameters=None, nam
     qs = [sp.Function(n)(t) for n in qnames]
     qd = [qi.diff(t) for qi in qs]
     qdd = [qi.diff(t, 2) for qi in qs]
+    for what, expr in (("T", T), ("V", V), ("the dissipation function", D), ("the power", P)):
+        acc = sorted(str(to_plain(d)) for d in expr.atoms(sp.Derivative)
+                     if d.derivative_count >= 2)
+        if acc:
+            raise EOMError(f"{what} contains the acceleration(s) {', '.join(acc)}; energies depend "
+                           "on coordinates and their rates only (theta, theta_dot).")
+    if V.has(*qd):
+        raise EOMError("V contains coordinate rates (theta_dot); a potential energy depends on "
+                       "the coordinates only. Move velocity-dependent terms into T.")
     L = T - V
     E = sp.Matrix([L.diff(v).diff(t) - L.diff(x) - P.diff(v) + D.diff(v)
                    for x, v in zip(qs, qd)])

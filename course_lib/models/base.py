@@ -77,11 +77,11 @@ class Link:
 
 
 def _suggest(name: str, names) -> str:
-    close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
-    if not close:
-        lower = {n.lower(): n for n in names}
-        if name.lower() in lower:
-            close = [lower[name.lower()]]
+    lower = {n.lower(): n for n in names}
+    if name.lower() in lower:          # l2 for L2: the commonest slip
+        close = [lower[name.lower()]]
+    else:
+        close = difflib.get_close_matches(name, list(names), n=1, cutoff=0.5)
     return f" Did you mean {close[0]!r}?" if close else ""
 
 

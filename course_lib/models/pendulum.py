@@ -19,6 +19,8 @@ bodies, kinematic equations, loads); :attr:`Model.eom` forms the equations with 
 """
 from __future__ import annotations
 
+import operator
+
 import sympy as sp
 from sympy.physics import mechanics as me
 
@@ -33,7 +35,11 @@ _ANGLES = ("relative", "absolute")
 
 
 def _check_options(n, angles):
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+    try:
+        whole = None if isinstance(n, bool) else operator.index(n)   # numpy integers too
+    except TypeError:
+        whole = None
+    if whole is None or whole < 1:
         raise ValueError(f"A pendulum chain needs a whole number of links n >= 1, got n = {n!r}.")
     if angles not in _ANGLES:
         raise ValueError(f"angles must be one of {_ANGLES}, got {angles!r}: 'relative' measures "
@@ -42,6 +48,7 @@ def _check_options(n, angles):
 
 def _planar_chain(n, *, angles, friction, torque, single):
     _check_options(n, angles)
+    n = operator.index(n)
     sfx = (lambda i: "") if single else (lambda i: str(i))
     N = me.ReferenceFrame("N")
     O = me.Point("O")
@@ -168,7 +175,7 @@ def pendulum_chain(n: int = 3, *, angles: str = "relative", friction: bool = Fal
         n, angles=angles, friction=friction, torque=torque, single=False)
     return Model(name=f"{n}-link pendulum chain ({angles} angles)", system=system,
                  parameters=params, inputs=inputs, builder=pendulum_chain,
-                 options=dict(n=n, angles=angles, friction=friction, torque=torque),
+                 options=dict(n=len(system.q), angles=angles, friction=friction, torque=torque),
                  description="planar chain of compound links joined by revolute joints", **extra)
 
 

@@ -1,0 +1,177 @@
+"""Say what is wrong with an answer: which mistake it matches, or how its entries differ.
+
+Two sources of explanation, tried in order:
+
+1. **The physics** (:func:`find_matches`): the answer's values at the sample points are compared
+   with those of every mutated model of :func:`course_lib.models.mutations.catalogue` (then with
+   pairs of mistakes). A full match names the mistake ("your mass matrix matches the model in
+   which link 2 has no rotational inertia ..."); a match of some wrong entries only is reported
+   for those entries.
+2. **The numbers** (:func:`entry_notes`, :func:`involved_names`): for entries no mistake
+   explains, whether the entry is off by a constant factor (wrong sign, twice, half), should be
+   zero or is missing, and which symbols the difference between answer and reference involves
+   (found by resampling one symbol at a time: a symbol the difference does not depend on leaves it
+   unchanged).
+
+Everything here works on arrays of values; nothing is symbolic, so a diagnosis costs about as
+much as the check itself.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["entry_label", "join", "find_matches", "rank", "entry_notes", "involved_names",
+           "MATCH_RTOL", "PRIORITY"]
+
+#: Relative tolerance for matching an answer with a mutated model.
+MATCH_RTOL = 1e-7
+
+
+def join(items, word="and") -> str:
+    items = [str(i) for i in items]
+    if len(items) <= 1:
+        return "".join(items)
+    return ", ".join(items[:-1]) + f" {word} " + items[-1]
+
+
+def entry_label(prefix, index, shape, *, scalar_name=None) -> str:
+    """``M[0, 1]`` for a matrix, ``forcing[1]`` for a vector, the bare name for a scalar."""
+    rows, cols = shape
+    i, j = divmod(index, cols)
+    if rows * cols == 1:
+        return scalar_name or prefix
+    if cols == 1:
+        return f"{prefix}[{i}]"
+    return f"{prefix}[{i}, {j}]"
+
+
+def _close(a, a_scale, b, b_scale, rtol, atol=1e-10):
+    diff = np.abs(a - b)
+    tol = atol + rtol * np.maximum(a_scale, b_scale)
+    good = (diff <= tol) | (~np.isfinite(a) & ~np.isfinite(b))
+    return good.all(axis=-1)
+
+
+def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH_RTOL,
+                 wrong=None, up_to_constant=None):
+    """Mutations whose values agree with the answer.
+
+    Parameters
+    ----------
+    student, s_scale : ndarray (E, N)
+        The answer's values and the magnitudes of its terms.
+    reference, r_scale : ndarray (E, N)
+        The model's values and magnitudes.
+    candidates : iterable of (Mutation, ndarray (E, N) or None)
+        Evaluated lazily, in priority order.
+    wrong : ndarray of bool (E,), optional
+        Entries where the answer differs from the reference (for partial matches).
+    up_to_constant : callable, optional
+        ``f(values) -> values`` removing what a check accepts anyway (a constant offset of V).
+
+    Returns
+    -------
+    full : list of Mutation
+        The mutations agreeing in every entry, in priority order (several when the quantity
+        cannot tell them apart, e.g. a forcing without its Coriolis terms).
+    partial : list of (Mutation, ndarray of bool (E,))
+        Mutations agreeing with some wrong entries (only when no full match), best first.
+    """
+    partial, full = [], []
+    wrong = np.ones(student.shape[0], bool) if wrong is None else wrong
+    s = student if up_to_constant is None else up_to_constant(student)
+    for mutation, values in candidates:
+        if values is None or values.shape != student.shape:
+            continue
+        v = values if up_to_constant is None else up_to_constant(values)
+        scale = np.maximum(r_scale, np.abs(values))
+        ok = _close(s, s_scale, v, scale, rtol)
+        if ok.all():
+            full.append(mutation)
+            continue
+        if full:
+            continue
+        changes = ~_close(v, scale, reference if up_to_constant is None else
+                          up_to_constant(reference), r_scale, rtol)
+        explained = ok & wrong & changes
+        if explained.any():
+            partial.append((mutation, explained))
+    if full:
+        return full, []
+    partial.sort(key=lambda item: -int(item[1].sum()))
+    return [], partial
+
+
+#: For each checked quantity, the families of mistakes to name first when several match.
+PRIORITY = {
+    "forcing": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction", "trig"),
+    "equations": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction"),
+    "potential_energy": ("gravity", "trig", "small_angle"),
+    "linearization": ("equilibrium", "linear"),
+}
+
+
+def rank(kind, mutations):
+    """``mutations`` ordered for naming: the kind's preferred families first, stable."""
+    order = PRIORITY.get(kind, ())
+
+    def key(item):
+        index, m = item
+        fam = m.family.split("+")[0]
+        return (order.index(fam) if fam in order else len(order), "+" in m.family, index)
+    return [m for _, m in sorted(enumerate(mutations), key=key)]
+
+
+def entry_notes(student, s_scale, reference, r_scale, *, rtol=1e-7) -> list:
+    """For each entry, a short note on how it differs (or None): sign, factor, zero."""
+    notes = []
+    for s, ss, r, rs in zip(student, s_scale, reference, r_scale):
+        tol = 1e-10 + rtol * np.maximum(ss, rs)
+        r_zero = bool((np.abs(r) <= tol).all())
+        s_zero = bool((np.abs(s) <= tol).all())
+        if r_zero and not s_zero:
+            notes.append("should be zero")
+            continue
+        if s_zero and not r_zero:
+            notes.append("is zero but should not be")
+            continue
+        use = np.abs(r) > 100 * tol
+        if use.sum() >= 2:
+            ratios = s[use] / r[use]
+            c = np.median(np.real(ratios))
+            if np.allclose(ratios, c, rtol=1e-6, atol=1e-9) and abs(c - 1) > 1e-6:
+                if abs(c + 1) < 1e-6:
+                    notes.append("has the wrong sign")
+                elif abs(c - 2) < 1e-6:
+                    notes.append("is twice the expected value")
+                elif abs(c - 0.5) < 1e-6:
+                    notes.append("is half the expected value")
+                else:
+                    notes.append(f"is {c:.4g} times the expected value")
+                continue
+        notes.append(None)
+    return notes
+
+
+def involved_names(names, student_at, reference_at, base_student, base_reference, scale, *,
+                   rtol=1e-7) -> list:
+    """For each entry, the names the difference ``student - reference`` depends on.
+
+    ``student_at(env)``/``reference_at(env)`` evaluate at a stacked environment; the caller
+    passes a list of ``(name, env)`` with one name resampled in each.
+    """
+    if not names:
+        return [[] for _ in range(base_student.shape[0])]
+    labels = [name for name, _ in names]
+    from .evaluate import stack
+    env = stack([e for _, e in names])
+    s = np.split(student_at(env), len(names), axis=-1)
+    r = np.split(reference_at(env), len(names), axis=-1)
+    d0 = base_student - base_reference
+    out = [[] for _ in range(base_student.shape[0])]
+    for label, si, ri in zip(labels, s, r):
+        moved = np.abs((si - ri) - d0) > 1e-10 + rtol * scale
+        moved = moved.any(axis=-1)
+        for k in np.flatnonzero(moved):
+            out[k].append(label)
+    return out

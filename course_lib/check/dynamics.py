@@ -1,0 +1,410 @@
+"""The checks of whole equations of motion and of a linearization (A, B).
+
+**Equations.** A set of equations is right when it implies the model's accelerations, whatever
+its order, signs, scaling or combinations. A student's equations ``R(q, q', q'', ...) = 0`` are
+evaluated at ``q'' = 0`` and at ``q'' = e_j`` (they must be linear in ``q''``: the check verifies
+it at random accelerations too), which gives at each sample point ``R = A q'' + b``. Each row ``i``
+is then *consistent with the model* when it vanishes at the model's accelerations,
+``A_i qdd_model + b_i = 0``; the set is equivalent when every row is consistent and ``A`` is
+invertible. The relation ``P = A M^-1`` between the student's rows and the model's says which
+convention the student used: the same rows, the other order, everything moved across the equals
+sign, rows scaled, the accelerations solved for, or combinations. Mistakes are found the same way,
+with the accelerations of the mutated models.
+
+**Linearization.** The reference ``A`` and ``B`` of ``x' = A x + B r`` (``x = [q, q']``) are the
+complex-step derivatives of the model's ``x' = f(x, r)`` about the equilibrium, at every sample
+of the parameters: exact to rounding, for any model, with no symbolic differentiation. The same
+pipeline linearizes the mutated models, plus the mistakes of the linearization step itself (the
+wrong equilibrium, ``M^-1`` forgotten, the state ordered ``[q1, q1', q2, q2']``).
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import sympy as sp
+
+from ..models.mutations import Mutation
+from .compare import close, compile_answer
+from .diagnose import entry_notes, join
+from .evaluate import split, stack
+from .normalize import AnswerError, Table, as_square, as_vector, residual, to_table
+from .questions import (LABELS, _result, check_names, describe_full, describe_match,
+                        mutation_candidates, _pairs)
+
+__all__ = ["equations", "linearization"]
+
+_EQ_RTOL = 1e-8
+_EQ_MATCH_RTOL = 1e-6
+
+
+# --- equations of motion ---------------------------------------------------------------------
+def _equations_table(answer, ref):
+    """The answer as a column of residual expressions (each = 0)."""
+    n = ref.n
+    if hasattr(answer, "mass_matrix") and hasattr(answer, "forcing") and hasattr(answer, "udot"):
+        return to_table(answer.mass_matrix * answer.udot - answer.forcing, "your equations")
+    if isinstance(answer, list) and len(answer) == 1 and isinstance(answer[0], dict):
+        answer = answer[0]
+    if isinstance(answer, dict):
+        rows = []
+        for key, value in answer.items():
+            if not isinstance(key, sp.Basic):
+                raise AnswerError("invalid", f"your dict has the key {key!r}; give the solved "
+                                             "accelerations as {theta1_ddot: ..., ...}.")
+            rows.append(key - value)
+        return to_table(rows, "your equations")
+    if isinstance(answer, tuple) and len(answer) == 2 and isinstance(answer[0], sp.MatrixBase) \
+            and answer[0].shape == (n, n):
+        M = answer[0]
+        f = to_table(answer[1], "your forcing")
+        f = as_vector(f, n, name="the forcing vector")
+        acc = sp.Matrix([sp.Symbol(a) for a in ref.accelerations])
+        return to_table(M * acc - sp.Matrix(f.entries), "your equations")
+    if isinstance(answer, sp.Equality):
+        return to_table(residual(answer), "your equations")
+    if isinstance(answer, (list, tuple)) and answer and all(isinstance(a, sp.Equality)
+                                                            for a in answer):
+        return to_table([residual(a) for a in answer], "your equations")
+    if isinstance(answer, (list, tuple)) and any(isinstance(a, sp.Equality) for a in answer):
+        raise AnswerError("invalid", "your list mixes equations (Eq) and expressions; give all "
+                                     "equations as Eq(lhs, rhs), or all as expressions = 0.")
+    return to_table(answer, "your equations")
+
+
+def _solve(A, b):
+    """Solve A x = b per sample point: A (n, n, N), b (n, N) -> (n, N)."""
+    return np.linalg.solve(np.moveaxis(A, -1, 0), np.moveaxis(b, -1, 0)[..., None])[..., 0].T
+
+
+def equations(answer, ref, opts, meta):
+    n = ref.n
+    table = as_vector(_equations_table(answer, ref), n, name="the set of equations",
+                      coordinates=f" (q = {', '.join(ref.q)})")
+    prog = compile_answer(table, alias=ref.alias, who="your equations")
+    check_names(prog, ref)
+    details = {"method": "numeric", "samples": ref.samples}
+    accs = ref.accelerations
+    if not prog.names & set(accs):
+        raise AnswerError("invalid", f"your equations contain no accelerations ({join(accs)}): "
+                                     "equations of motion relate the accelerations to the "
+                                     "forces.")
+    base = ref.env
+    blocks = [{**base, **{a: 0 * base[a] for a in accs}}]
+    for j in range(n):
+        blocks.append({**base, **{a: 0 * base[a] + (1.0 if k == j else 0.0)
+                                  for k, a in enumerate(accs)}})
+    blocks.append(base)  # random accelerations: the linearity test
+    values, mags = prog.run(stack(blocks))
+    parts = split(values, len(blocks))
+    mparts = split(mags, len(blocks))
+    b = parts[0]
+    A = np.stack([parts[1 + j] - b for j in range(n)], axis=1)  # (n, n, N)
+    rand = np.array([base[a] for a in accs])
+    scale = np.max(np.stack(mparts), axis=0) * (1 + np.abs(rand).max(axis=0))
+    predicted = b + np.einsum("ijn,jn->in", A, rand)
+    linear, _ = close(predicted, scale, parts[-1], scale, rtol=1e-8, atol=1e-10)
+    if not linear.all():
+        rows = [f"equation {k}" for k in np.flatnonzero(~linear)]
+        return _result("fail", f"{join(rows)} {'is' if len(rows) == 1 else 'are'} not linear in "
+                               f"the accelerations ({join(accs)}): equations of motion are "
+                               "M q'' = forcing, with q'' only to the first power.",
+                       meta, wrong=[(k, 0) for k in np.flatnonzero(~linear)], details=details)
+    missing = [accs[j] for j in range(n) if np.all(np.abs(A[:, j]) <= 1e-12 * (1 + scale))]
+    acc_ref = ref.values("equations")
+    row_scale = np.max(np.stack(mparts), axis=0) * (1 + np.abs(acc_ref).max(axis=0))
+    consistent = _rows_consistent(A, b, acc_ref, row_scale, _EQ_RTOL)
+    singular = _singular(A)
+    if consistent.all() and not singular and not missing:
+        convention = _convention(A, ref)
+        details["convention"] = convention
+        message = "correct." if convention == "as generated" else f"correct: {convention}."
+        return _result("pass", message, meta, equivalent=True, details=details)
+    if consistent.all():
+        what = (f"they do not contain {join(missing)}" if missing else
+                "they are not independent (one is a combination of the others)")
+        return _result("fail", f"your equations hold for the model's motion, but they do not "
+                               f"determine the accelerations: {what}. Give one independent "
+                               "equation per coordinate.", meta, details=details)
+    wrong = np.flatnonzero(~consistent)
+    labels = [f"equation {k}" for k in wrong]
+    message = (f"{join(labels)} {'is' if len(labels) == 1 else 'are'} not satisfied by the "
+               f"model's motion.")
+    diagnosis = None
+    if opts["diagnose"]:
+        diagnosis = _diagnose_equations(ref, A, b, row_scale, consistent, details)
+    if missing:
+        message += f" Your equations do not contain {join(missing)}."
+    return _result("fail", message, meta, wrong=[(int(k), 0) for k in wrong], diagnosis=diagnosis,
+                   details=details)
+
+
+def _rows_consistent(A, b, acc, scale, rtol):
+    res = b + np.einsum("ijn,jn->in", A, acc)
+    good = np.abs(res) <= 1e-10 + rtol * scale
+    good |= ~np.isfinite(acc).all(axis=0)[None, :]
+    return good.all(axis=-1)
+
+
+def _singular(A):
+    with np.errstate(all="ignore"):
+        cond = np.linalg.cond(np.moveaxis(A, -1, 0))
+    return bool((~np.isfinite(cond) | (cond > 1e12)).any())
+
+
+def _convention(A, ref):
+    """Which way the student wrote the model's equations, from P = A M^-1."""
+    n = ref.n
+    M = ref.values("mass_matrix").reshape(n, n, -1)
+    P = np.einsum("ijn,jkn->ikn", A, np.linalg.inv(np.moveaxis(M, -1, 0)).transpose(1, 2, 0))
+    const = np.allclose(P, P[..., :1], rtol=1e-6, atol=1e-9 * np.abs(P).max())
+    if const:
+        Pc = P[..., 0]
+        tol = 1e-6 * np.abs(Pc).max()
+        nz = np.abs(Pc) > tol
+        if (nz.sum(axis=1) == 1).all() and (nz.sum(axis=0) == 1).all():
+            perm = [int(np.flatnonzero(nz[i])[0]) for i in range(n)]
+            c = [float(Pc[i, perm[i]]) for i in range(n)]
+            same = perm == list(range(n))
+            if same and all(abs(ci - 1) < 1e-6 for ci in c):
+                return "as generated"
+            if same and all(abs(ci + 1) < 1e-6 for ci in c):
+                return ("everything on the other side of the equals sign (forcing - M q'' = 0, as "
+                        "in tau - ... = M q''), the same set of equations")
+            texts = []
+            if not same:
+                texts.append("your equations are in another order (" + ", ".join(
+                    f"your equation {i} is the model's equation {perm[i]}" for i in range(n))
+                    + ")")
+            scaled = [(i, ci) for i, ci in enumerate(c) if abs(ci - 1) > 1e-6]
+            if scaled:
+                texts.append(join(f"equation {i} is multiplied by {ci:.4g}" for i, ci in scaled))
+            return "; ".join(texts) + ", the same set of equations"
+        return "your equations are constant combinations of the model's, the same set of equations"
+    eye = np.eye(n)[..., None]
+    if np.allclose(np.abs(A), np.abs(eye), atol=1e-9):
+        return "you solved for the accelerations (q'' = M^-1 forcing), the same set of equations"
+    return ("your equations are combinations of the model's with coefficients that depend on the "
+            "configuration, the same set of equations")
+
+
+def _diagnose_equations(ref, A, b, row_scale, consistent, details):
+    label = LABELS["equations"]
+    best = None
+    for pairs in (False, True):
+        full = []
+        for mutation, acc in mutation_candidates(ref, "equations", pairs=pairs):
+            if acc is None or not np.isfinite(acc).all():
+                continue
+            ok = _rows_consistent(A, b, acc, row_scale * (1 + np.abs(acc).max(axis=0)),
+                                  _EQ_MATCH_RTOL)
+            if ok.all():
+                full.append(mutation)
+                continue
+            gain = ok & ~consistent
+            if gain.any() and (best is None or gain.sum() > best[1].sum()):
+                best = (mutation, gain)
+        if full:
+            return describe_full("equations", full, details)
+        if best is not None:
+            break
+    if best is not None:
+        mutation, rows = best
+        names = [f"equation {k}" for k in np.flatnonzero(rows)]
+        details["partial_match"] = {"mutation": mutation.key, "entries": names}
+        return describe_match(label, mutation, entries=names)
+    return None
+
+
+# --- linearization ---------------------------------------------------------------------------
+def _pair(answer):
+    """(A, B or None) from the accepted forms of a linearization answer."""
+    if isinstance(answer, dict):
+        keys = {str(k).upper(): v for k, v in answer.items()}
+        if "A" not in keys:
+            raise AnswerError("invalid", "your dict has no 'A'; give {'A': A, 'B': B}.")
+        return keys["A"], keys.get("B")
+    if hasattr(answer, "A") and hasattr(answer, "B") and not isinstance(answer, sp.Basic):
+        return answer.A, answer.B
+    if isinstance(answer, (tuple, list)) and len(answer) in (2, 4):  # (A, B) or (A, B, C, D)
+        first = answer[0]
+        matrix_like = isinstance(first, (sp.MatrixBase, np.ndarray)) and np.ndim(first) == 2 or \
+            isinstance(first, (list, tuple)) and first and isinstance(first[0], (list, tuple))
+        if matrix_like or first is Ellipsis or first is None:
+            return answer[0], answer[1]
+    return answer, None
+
+
+def _equilibrium(ref, opts):
+    eq = opts.get("equilibrium")
+    values = [0.0] * ref.n
+    if isinstance(eq, dict):
+        for key, v in eq.items():
+            name = str(key) if not isinstance(key, sp.Basic) else str(key).replace("(t)", "")
+            if name not in ref.q:
+                raise AnswerError("invalid", f"the equilibrium names {name!r}, which is not a "
+                                             f"coordinate ({', '.join(ref.q)}).")
+            values[ref.q.index(name)] = float(sp.sympify(v))
+    elif eq is not None:
+        values = [float(sp.sympify(v)) for v in eq]
+        if len(values) != ref.n:
+            raise AnswerError("invalid", f"the equilibrium has {len(values)} values for "
+                                         f"{ref.n} coordinates.")
+    r0 = opts.get("inputs0")
+    inputs0 = [0.0] * len(ref.inputs) if r0 is None else [float(sp.sympify(v)) for v in r0]
+    return values, inputs0
+
+
+def _linear_mutations(ref, equilibrium):
+    """Mistakes of the linearization step (cached per equilibrium)."""
+    cache = ref.__dict__.setdefault("_linear_mutations", {})
+    key = tuple(equilibrium)
+    if key in cache:
+        return cache[key]
+    kinds = frozenset({"linearization"})
+    out = [Mutation("lin:no_mass_inverse", "the lower blocks of A and B miss the inverse mass "
+                                           "matrix",
+                    "x' = A x + B r needs the accelerations: q'' = M^-1 (forcing), so the lower "
+                    "blocks are M^-1 d(forcing)/dx and M^-1 d(forcing)/dr.", "linear",
+                    kinds=kinds, linear="no_mass_inverse")]
+    if ref.n > 1:
+        out.append(Mutation("lin:interleaved", "the state is ordered [q1, q1', q2, q2', ...]",
+                            f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
+                            f"{', '.join(ref.rates)}).", "linear", kinds=kinds,
+                            linear="interleaved"))
+    here = ", ".join(f"{q} = {v:.4g}" for q, v in zip(ref.q, equilibrium))
+    for r in range(1, len(ref.angles) + 1):
+        for subset in itertools.combinations(ref.angles, r):
+            shifted = [v + (np.pi if q in subset else 0.0) for q, v in zip(ref.q, equilibrium)]
+            there = ", ".join(f"{q} = {_angle_text(v)}" for q, v in zip(ref.q, shifted))
+            out.append(Mutation(f"lin:equilibrium[{','.join(subset)}]",
+                                f"the linearization is about {there} instead of {here}",
+                                "Linearize about the equilibrium the question asks for: the "
+                                "gravity terms change sign between the hanging and the upright "
+                                "position.", "equilibrium",
+                                subs={q: sp.Symbol(q) + sp.pi for q in subset}, kinds=kinds,
+                                combinable=True))
+    cache[key] = out
+    return out
+
+
+def _angle_text(v):
+    k = v / np.pi
+    if abs(k - round(k)) < 1e-9:
+        k = int(round(k)) % 2
+        return "0" if k == 0 else "pi"
+    return f"{v:.4g}"
+
+
+def linearization(answer, ref, opts, meta):
+    n, m = ref.n, len(ref.inputs)
+    A_ans, B_ans = _pair(answer)
+    from .normalize import is_unanswered
+    if is_unanswered(A_ans) or (m and B_ans is not None and is_unanswered(B_ans)):
+        raise AnswerError("unanswered", "not answered yet: replace `...` by your answer.")
+    A_t = as_square(to_table(A_ans, "your A"), 2 * n, name="A",
+                    coordinates=f" of the state x = [q, q'] ({2 * n} states)")
+    if m and B_ans is None:
+        raise AnswerError("invalid", f"this model has inputs ({', '.join(ref.inputs)}): give the "
+                                     "pair (A, B).")
+    entries = list(A_t.entries)
+    notes = []
+    if m:
+        B_t = to_table(B_ans, "your B")
+        if B_t.shape == (1, 2 * n) and m == 1:
+            B_t = Table((2 * n, 1), B_t.entries, B_t.scalar, B_t.container)
+        if B_t.shape != (2 * n, m):
+            raise AnswerError("invalid", f"B must be {2 * n}x{m} (one row per state, one column "
+                                         f"per input); yours is {B_t.shape[0]}x{B_t.shape[1]}.")
+        rows = [A_t.entries[i * 2 * n:(i + 1) * 2 * n] + B_t.entries[i * m:(i + 1) * m]
+                for i in range(2 * n)]
+        entries = [e for row in rows for e in row]
+    elif B_ans is not None:
+        notes.append("this model has no inputs, so B was not checked")
+    cols = 2 * n + m
+    table = Table((2 * n, cols), entries, False, A_t.container)
+    prog = compile_answer(table, alias=ref.alias, who="your linearization")
+    check_names(prog, ref)
+    bad = sorted(prog.names & set(ref.q + ref.rates + ref.accelerations + ref.inputs))
+    if bad:
+        return _result("fail", f"A and B are evaluated at the equilibrium, so they contain only "
+                               f"parameters; yours contains {join(bad)}.", meta)
+    equilibrium, inputs0 = _equilibrium(ref, opts)
+    numeric = not (prog.names - {"t"})
+    env = ref.linear_env(equilibrium, inputs0, at_defaults=numeric)
+    S, S_mag = prog.run(env)
+    R = ref.linearization(equilibrium, inputs0, at_defaults=numeric)
+    rtol = opts["numeric_rtol"] if numeric else opts["rtol"] * 10
+    rowmax = np.abs(R).reshape(2 * n, cols, -1).max(axis=1, keepdims=True)
+    floor = np.broadcast_to(1e-9 * rowmax, (2 * n, cols, R.shape[-1])).reshape(R.shape)
+    ok, ratio = close(R, np.maximum(np.abs(R), floor / rtol), S, S_mag, rtol=rtol,
+                      atol=opts["atol"])
+    details = {"method": "numeric (complex-step reference)", "samples": R.shape[-1],
+               "equilibrium": dict(zip(ref.q, equilibrium)), "at_defaults": numeric,
+               "max_error": float(ratio.max())}
+    if not _is_equilibrium(ref, equilibrium, inputs0):
+        notes.append("note that this point is not an equilibrium of the model")
+    if ok.all():
+        message = "correct" + (f" ({'; '.join(notes)})" if notes else "") + "."
+        return _result("pass", message, meta, equivalent=True, details=details)
+    prefix = lambda k: _ab_label(k, n, cols)  # noqa: E731
+    wrong = np.flatnonzero(~ok)
+    message = f"{join(prefix(k) for k in wrong)} {'differs' if len(wrong) == 1 else 'differ'} " \
+              f"from the model's linearization."
+    diagnosis = None
+    if opts["diagnose"]:
+        diagnosis = _diagnose_linear(ref, S, S_mag, R, ok, equilibrium, inputs0, numeric, rtol,
+                                     details, prefix)
+    return _result("fail", message, meta, wrong=[divmod(int(k), cols) for k in wrong],
+                   diagnosis=diagnosis, details=details)
+
+
+def _ab_label(k, n, cols):
+    i, j = divmod(int(k), cols)
+    return f"A[{i}, {j}]" if j < 2 * n else f"B[{i}, {j - 2 * n}]"
+
+
+def _is_equilibrium(ref, equilibrium, inputs0):
+    env = ref.linear_env(equilibrium, inputs0)
+    f = ref.F(env)
+    return bool(np.all(np.abs(f) <= 1e-9 * (1 + np.abs(ref.magnitudes("forcing")).max())))
+
+
+def _diagnose_linear(ref, S, S_mag, R, ok, equilibrium, inputs0, numeric, rtol, details, label):
+    muts = _linear_mutations(ref, equilibrium)
+    muts += [m for m in ref.catalogue() if "linearization" in m.kinds]
+    scale_floor = np.abs(R).max() * 1e-9
+    best = None
+    for pairs in (False, True):
+        pool = muts if not pairs else _pairs(ref, "linearization", muts)
+        full = []
+        for mutation in pool:
+            V = ref.linearization(equilibrium, inputs0, mutation, at_defaults=numeric)
+            if V is None or V.shape != S.shape or not np.isfinite(V).all():
+                continue
+            good, _ = close(V, np.maximum(np.abs(V), scale_floor), S, S_mag,
+                            rtol=max(rtol, 1e-7), atol=1e-10)
+            if good.all():
+                full.append(mutation)
+                continue
+            changes = ~close(V, np.abs(V) + scale_floor, R, np.abs(R), rtol=1e-7)[0]
+            gain = good & ~ok & changes
+            if gain.any() and (best is None or gain.sum() > best[1].sum()):
+                best = (mutation, gain)
+        if full:
+            return describe_full("linearization", full, details)
+        if best is not None:
+            break
+    texts = []
+    if best is not None:
+        mutation, entries = best
+        names = [label(k) for k in np.flatnonzero(entries)]
+        details["partial_match"] = {"mutation": mutation.key, "entries": names}
+        texts.append(describe_match(LABELS["linearization"], mutation, entries=names))
+    notes = entry_notes(S, S_mag, R, np.abs(R))
+    for k in np.flatnonzero(~ok):
+        if best is not None and best[1][k]:
+            continue
+        if notes[k]:
+            texts.append(f"{label(k)} {notes[k]}.")
+    return " ".join(texts) if texts else None

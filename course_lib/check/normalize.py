@@ -1,0 +1,372 @@
+"""Turn whatever a student typed into a table of SymPy expressions, or a clear message why not.
+
+A student's answer arrives as a SymPy ``Matrix``, an expression, a nested list, a numpy object
+array, an equation, ``...`` (the exercise placeholder), a string, a bool from ``==``, ... This
+module accepts every reasonable container (:func:`to_table`), shapes it for the question
+(:func:`as_square`, :func:`as_vector`, :func:`as_scalar`) and, for anything it cannot accept,
+raises :class:`AnswerError` carrying the status (``"unanswered"`` or ``"invalid"``) and a message
+that says what is wrong and what to do. The checks catch it; nothing here reaches the student as a
+traceback.
+
+It also finds the symbols an answer uses that the question does not know, with a "did you mean"
+built for the ways students misspell mechanics symbols (``l1`` for ``L1``, ``theta_1``,
+``dtheta1``, ``theta1dot``, ``omega1``, Greek letters typed as Unicode): :func:`suggest`.
+
+Symbols themselves are not rewritten here (no ``xreplace`` to plain names, which costs 0.1 s on a
+4-link answer): :class:`~course_lib.check.evaluate.Program` reads them by name.
+"""
+from __future__ import annotations
+
+import difflib
+import numbers
+import re
+from dataclasses import dataclass
+
+import numpy as np
+import sympy as sp
+
+__all__ = ["AnswerError", "Table", "to_table", "as_square", "as_vector", "as_scalar",
+           "is_unanswered", "residual", "suggest", "unknown_message", "describe"]
+
+
+class AnswerError(Exception):
+    """An answer that cannot be checked: ``status`` is ``"unanswered"`` or ``"invalid"``."""
+
+    def __init__(self, status: str, message: str):
+        super().__init__(message)
+        self.status = status
+        self.message = message
+
+
+@dataclass
+class Table:
+    """An answer as a matrix of SymPy expressions.
+
+    Attributes
+    ----------
+    shape : tuple of int
+        ``(rows, cols)``; a single expression is ``(1, 1)``.
+    entries : list of sympy.Expr
+        Row-major.
+    scalar : bool
+        True when the answer was a single expression, not a container.
+    container : str
+        What the student gave, in words (for messages).
+    """
+
+    shape: tuple
+    entries: list
+    scalar: bool
+    container: str
+
+    def entry(self, i, j=0):
+        return self.entries[i * self.shape[1] + j]
+
+
+def describe(x) -> str:
+    """What an object is, in a student's words: ``"a 2x1 SymPy Matrix"``, ``"text (a str)"``."""
+    if isinstance(x, sp.MatrixBase):
+        return f"a {x.shape[0]}x{x.shape[1]} SymPy Matrix"
+    if isinstance(x, np.ndarray):
+        return f"a numpy array of shape {x.shape}"
+    if isinstance(x, (list, tuple)):
+        return f"a {type(x).__name__} of {len(x)} item{'s' if len(x) != 1 else ''}"
+    if isinstance(x, str):
+        return "text (a str)"
+    if isinstance(x, (bool, sp.logic.boolalg.BooleanAtom)):
+        return f"the truth value {x}"
+    if isinstance(x, sp.Expr):
+        return "a SymPy expression"
+    return f"a {type(x).__name__}"
+
+
+def is_unanswered(x) -> bool:
+    """``...`` or None, also inside a container (every entry still a placeholder)."""
+    if x is Ellipsis or x is None:
+        return True
+    if isinstance(x, (list, tuple)) and x:
+        return all(is_unanswered(item) for item in x)
+    if isinstance(x, np.ndarray) and x.dtype == object and x.size:
+        return all(is_unanswered(item) for item in x.ravel())
+    return False
+
+
+def _has_placeholder(x) -> bool:
+    if x is Ellipsis or x is None:
+        return True
+    if isinstance(x, (list, tuple)):
+        return any(_has_placeholder(item) for item in x)
+    if isinstance(x, np.ndarray) and x.dtype == object:
+        return any(_has_placeholder(item) for item in x.ravel())
+    return False
+
+
+def residual(eq):
+    """``lhs - rhs`` of an equation (also of a matrix equation)."""
+    lhs, rhs = eq.lhs, eq.rhs
+    if isinstance(lhs, sp.MatrixBase) or isinstance(rhs, sp.MatrixBase):
+        lhs = lhs if isinstance(lhs, sp.MatrixBase) else sp.Matrix([lhs])
+        rhs = rhs if isinstance(rhs, sp.MatrixBase) else sp.Matrix([rhs])
+        if lhs.shape != rhs.shape:
+            raise AnswerError("invalid", f"the two sides of your equation have different shapes "
+                                         f"({lhs.shape[0]}x{lhs.shape[1]} and "
+                                         f"{rhs.shape[0]}x{rhs.shape[1]}).")
+        return lhs - rhs
+    return lhs - rhs
+
+
+def _scalar(x, where):
+    """One entry as a SymPy expression (numbers included), or AnswerError."""
+    if x is Ellipsis or x is None:
+        raise AnswerError("unanswered", f"{where} is still `...`: fill it in.")
+    if isinstance(x, (bool, np.bool_, sp.logic.boolalg.BooleanAtom)):
+        raise AnswerError("invalid", f"{where} is the truth value {x}, not an expression. Did you "
+                                     "write `==` (which compares) where you meant to build the "
+                                     "expression?")
+    if isinstance(x, str):
+        raise AnswerError("invalid", f"{where} is text ({x[:40]!r}); write it as a SymPy "
+                                     "expression (e.g. m*L**2/3), not as a string.")
+    if isinstance(x, sp.Equality):
+        raise AnswerError("invalid", f"{where} is an equation ({str(x)[:60]}); give the "
+                                     "expression itself.")
+    if isinstance(x, sp.Expr):
+        return x
+    if isinstance(x, sp.Poly):
+        return x.as_expr()
+    if isinstance(x, (numbers.Number, np.number)):
+        try:
+            return sp.sympify(x, strict=True)
+        except (sp.SympifyError, TypeError):
+            pass
+    if isinstance(x, sp.Basic):
+        raise AnswerError("invalid", f"{where} is {describe(x)} ({str(x)[:40]}), not a "
+                                     "mathematical expression.")
+    raise AnswerError("invalid", f"{where} is {describe(x)}, not a SymPy expression or a number.")
+
+
+def _rows_of(x):
+    """A list/array/Matrix as a list of rows (lists), or None if it is not a container."""
+    if isinstance(x, sp.MatrixBase):
+        return [list(x.row(i)) for i in range(x.rows)], x.cols == 1 or x.rows == 1
+    if isinstance(x, np.ndarray):
+        if x.ndim == 0:
+            return None
+        if x.ndim > 2:
+            raise AnswerError("invalid", f"your answer is a numpy array with {x.ndim} dimensions; "
+                                         "give a vector or a matrix.")
+        items = x.tolist()
+        return ([row for row in items] if x.ndim == 2 else [[v] for v in items]), x.ndim == 1
+    if isinstance(x, sp.NDimArray):
+        if x.rank() > 2:
+            raise AnswerError("invalid", f"your answer is a SymPy array of rank {x.rank()}; give a "
+                                         "vector or a matrix.")
+        items = x.tolist()
+        return ([list(r) for r in items] if x.rank() == 2 else [[v] for v in items]), x.rank() == 1
+    if isinstance(x, (list, tuple)):
+        if not x:
+            raise AnswerError("invalid", "your answer is an empty list.")
+        rows = []
+        nested = [isinstance(item, (list, tuple, np.ndarray, sp.MatrixBase)) for item in x]
+        if not any(nested):
+            return [[item] for item in x], True
+        if not all(nested):
+            raise AnswerError("invalid", "your list mixes rows (lists) and single entries; give "
+                                         "either a flat list or a list of rows of equal length.")
+        for item in x:
+            if isinstance(item, sp.MatrixBase):
+                if min(item.shape) > 1:
+                    raise AnswerError("invalid", "your list holds matrices; give a list of rows "
+                                                 "or a single Matrix.")
+                rows.append(list(item))
+            elif isinstance(item, np.ndarray):
+                if item.ndim != 1:
+                    raise AnswerError("invalid", "your list holds arrays of more than one "
+                                                 "dimension; give a list of rows.")
+                rows.append(item.tolist())
+            else:
+                if any(isinstance(v, (list, tuple, np.ndarray, sp.MatrixBase)) for v in item):
+                    raise AnswerError("invalid", "your list is nested three levels deep; a "
+                                                 "matrix is a list of rows, each a list of "
+                                                 "entries.")
+                rows.append(list(item))
+        lengths = sorted({len(r) for r in rows})
+        if len(lengths) > 1:
+            raise AnswerError("invalid", f"the rows of your matrix have different lengths "
+                                         f"({', '.join(str(len(r)) for r in rows)}); every row "
+                                         "needs the same number of entries.")
+        return rows, False
+    return None
+
+
+def to_table(x, what: str = "your answer") -> Table:
+    """Any accepted answer as a :class:`Table`; :class:`AnswerError` otherwise.
+
+    Accepted: SymPy expressions and numbers (a 1x1 table), SymPy matrices and arrays, numpy
+    arrays (object or numeric), nested lists/tuples, an equation ``Eq(M, ...)`` whose left side is
+    a bare symbol (its right side is taken).
+
+    Examples
+    --------
+    >>> import sympy as sp, numpy as np
+    >>> m, L = sp.symbols("m L")
+    >>> to_table([[m * L**2, 0], [0, m]]).shape
+    (2, 2)
+    >>> to_table(np.array([m, 0.5 * L], dtype=object)).shape
+    (2, 1)
+    >>> to_table(...)
+    Traceback (most recent call last):
+    ...
+    course_lib.check.normalize.AnswerError: not answered yet: replace `...` by your answer.
+    """
+    if is_unanswered(x):
+        raise AnswerError("unanswered", "not answered yet: replace `...` by your answer.")
+    if isinstance(x, sp.Poly):
+        x = x.as_expr()
+    if isinstance(x, sp.Equality):
+        if isinstance(x.lhs, (sp.Symbol, sp.MatrixSymbol)) or isinstance(x.lhs, sp.Function):
+            x = x.rhs
+        else:
+            raise AnswerError("invalid", f"{what} is an equation; give the expression itself "
+                                         "(e.g. the right-hand side).")
+    if isinstance(x, sp.MatrixExpr) and not isinstance(x, sp.MatrixBase):
+        if x.atoms(sp.MatrixSymbol):
+            raise AnswerError("invalid", f"{what} is a symbolic matrix ({x}), not a matrix of "
+                                         "explicit entries; build it with sp.Matrix([...]).")
+        try:
+            x = x.as_explicit()
+        except Exception:  # noqa: BLE001
+            raise AnswerError("invalid", f"{what} is a symbolic matrix ({x}), not a matrix of "
+                                         "explicit entries; build it with sp.Matrix([...]).") \
+                from None
+    if isinstance(x, (dict, set, frozenset)):
+        raise AnswerError("invalid", f"{what} is {describe(x)}; give a SymPy Matrix or "
+                                     "expression.")
+    if type(x).__name__ == "Vector" and hasattr(x, "to_matrix"):
+        raise AnswerError("invalid", f"{what} is a mechanics Vector; give its components, e.g. "
+                                     "`v.to_matrix(N)`.")
+    if callable(x) and not isinstance(x, sp.Basic):
+        raise AnswerError("invalid", f"{what} is a function ({getattr(x, '__name__', x)!s}); "
+                                     "call it and give its result.")
+    rows = _rows_of(x)
+    if rows is None:
+        return Table((1, 1), [_scalar(x, what)], True, describe(x))
+    rows, flat = rows
+    if _has_placeholder([v for r in rows for v in r]):
+        missing = [f"[{i}, {j}]" if len(rows[0]) > 1 else f"[{i}]"
+                   for i, r in enumerate(rows) for j, v in enumerate(r)
+                   if v is Ellipsis or v is None]
+        raise AnswerError("unanswered", f"not answered yet: entries {', '.join(missing)} are "
+                                        "still `...`.")
+    entries = []
+    for i, r in enumerate(rows):
+        for j, v in enumerate(r):
+            where = f"entry [{i}, {j}]" if len(r) > 1 else f"entry [{i}]"
+            entries.append(_scalar(v, where))
+    return Table((len(rows), len(rows[0])), entries, False, describe(x))
+
+
+def _size(shape):
+    return f"{shape[0]}x{shape[1]}"
+
+
+def as_square(table: Table, n: int, *, name: str = "the matrix", coordinates: str = "") -> Table:
+    """``table`` as an n x n matrix (a single expression is accepted when n == 1)."""
+    if table.shape == (n, n):
+        return table
+    if table.shape[0] != table.shape[1]:
+        raise AnswerError("invalid", f"{name} must be square ({n}x{n}, one row and one column per "
+                                     f"coordinate{coordinates}); yours is "
+                                     f"{_size(table.shape)}.")
+    raise AnswerError("invalid", f"{name} must be {n}x{n}, one row and one column per coordinate"
+                                 f"{coordinates}; yours is {_size(table.shape)}.")
+
+
+def as_vector(table: Table, n: int, *, name: str = "the vector", coordinates: str = "") -> Table:
+    """``table`` as a column of n entries (row vectors and flat lists are accepted)."""
+    if table.shape == (n, 1):
+        return table
+    if table.shape == (1, n):
+        return Table((n, 1), table.entries, table.scalar, table.container)
+    if min(table.shape) > 1:
+        raise AnswerError("invalid", f"{name} is a column of {n} entries, one per equation"
+                                     f"{coordinates}; yours is a {_size(table.shape)} matrix.")
+    raise AnswerError("invalid", f"{name} needs {n} entries, one per equation{coordinates}; "
+                                 f"yours has {max(table.shape)}.")
+
+
+def as_scalar(table: Table, *, name: str = "the answer") -> Table:
+    """``table`` as a single expression (a 1x1 matrix is accepted)."""
+    if table.shape == (1, 1):
+        return table
+    raise AnswerError("invalid", f"{name} is a single expression (a scalar); yours is "
+                                 f"{table.container}.")
+
+
+# --- unknown symbols and "did you mean" -------------------------------------------------------
+_GREEK = {"θ": "theta", "ϑ": "theta", "φ": "phi", "ϕ": "phi", "ψ": "psi", "α": "alpha",
+          "β": "beta", "γ": "gamma", "τ": "tau", "ω": "omega", "ℓ": "l", "λ": "lambda",
+          "μ": "mu", "ρ": "rho", "δ": "delta", "ξ": "xi", "η": "eta", "χ": "chi", "Θ": "theta",
+          "Φ": "phi", "Ψ": "psi", "Ω": "omega", "ḟ": "f"}
+_SUFFIXES = (("dddot", 3), ("ddot", 2), ("dot", 1), ("dd", 2), ("d", 1), ("p", 1))
+
+
+def _canon(name: str, rate_bases=()):
+    """(letters, digits, derivative order) of a name, the way students vary it."""
+    s = "".join(_GREEK.get(c, c) for c in name)
+    order = s.count("'") + s.count("\u0307") * 1
+    s = s.replace("'", "").replace("\u0307", "")
+    s = re.sub(r"[_\s{}\\^]", "", s).lower()
+    bases = {b.lower() for b in rate_bases}
+    for suffix, k in _SUFFIXES:
+        if s.endswith(suffix) and len(s) > len(suffix):
+            rest = s[: -len(suffix)]
+            if suffix in ("dot", "ddot", "dddot") or rest[-1].isdigit() or rest in bases:
+                s, order = rest, order + k
+                break
+    m = re.match(r"^(d{1,2})([a-z]+\d*)$", s)
+    if m and re.sub(r"\d", "", m.group(2)) in bases:
+        s, order = m.group(2), order + len(m.group(1))
+    letters = re.sub(r"\d", "", s)
+    digits = re.sub(r"\D", "", s)
+    if letters in ("th", "tht") and "theta" in bases:
+        letters = "theta"
+    if letters in ("omega", "w") and "theta" in bases:
+        letters, order = "theta", order + 1
+    return letters, digits, order
+
+
+def suggest(name: str, allowed, *, rate_bases=()) -> str | None:
+    """The allowed name a student most probably meant by ``name``, or None.
+
+    Examples
+    --------
+    >>> allowed = ["m1", "L1", "theta1", "theta1_dot", "theta1_ddot"]
+    >>> suggest("l1", allowed), suggest("dtheta1", allowed, rate_bases=["theta"])
+    ('L1', 'theta1_dot')
+    >>> suggest("omega1", allowed, rate_bases=["theta"]), suggest("θ1", allowed)
+    ('theta1_dot', 'theta1')
+    """
+    allowed = list(allowed)
+    lower = {a.lower(): a for a in allowed}
+    if name.lower() in lower:
+        return lower[name.lower()]
+    key = _canon(name, rate_bases)
+    for a in allowed:
+        if _canon(a, rate_bases) == key:
+            return a
+    close = difflib.get_close_matches(name, allowed, n=1, cutoff=0.6)
+    if close:
+        return close[0]
+    close = difflib.get_close_matches(name.lower(), list(lower), n=1, cutoff=0.6)
+    return lower[close[0]] if close else None
+
+
+def unknown_message(unknown, allowed, *, where="this model", listing="", rate_bases=()) -> str:
+    """The message for symbols an answer uses that the question does not have."""
+    parts = []
+    for name in sorted(unknown):
+        guess = suggest(name, allowed, rate_bases=rate_bases)
+        text = f"`{name}` is not a symbol of {where}"
+        parts.append(text + (f"; did you mean `{guess}`?" if guess else "."))
+    message = " ".join(parts)
+    return message + (f" {listing}" if listing else "")

@@ -1,0 +1,60 @@
+"""The record of the checks a notebook ran with a question id, for the grader.
+
+Every check called with ``question="id"`` appends (or, when the cell is re-run, replaces) one
+plain-data record in :data:`REGISTRY`. The grader executes the *solution* notebook and reads these
+records to learn the assignment: which question runs which check, on which model or expected
+expression, for how many points, visible or hidden. It then recomputes each verdict in its own
+process with :func:`course_lib.check.verdict` from the record and the student's exported answer,
+so nothing executed in the student's kernel decides a grade.
+
+A record::
+
+    {"question": "q2", "kind": "mass_matrix", "points": 2, "hidden": False,
+     "model": {"builder": "double_pendulum", "options": {"angles": "relative", ...}},
+     "options": {},                # the check's keyword options (plain data)
+     "status": "pass", "score": 2.0}
+
+For :func:`course_lib.check.compare` the record has ``"expected"`` (``sympy.srepr`` of the
+expected answer) instead of ``"model"``.
+"""
+from __future__ import annotations
+
+__all__ = ["REGISTRY", "record", "clear"]
+
+#: The records of the checks run with a question id, in the order first run.
+REGISTRY: list = []
+
+
+def _plain(value):
+    """Options as JSON-able data (numbers, strings, lists, dicts); other values as str."""
+    if isinstance(value, (bool, int, float, str)) or value is None:
+        return value
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
+def record(result, *, kind, spec, options):
+    """Store the record of ``result`` (a CheckResult with a question id) in REGISTRY."""
+    if result.question is None:
+        return None
+    entry = {"question": result.question, "kind": kind, "points": result.points,
+             "hidden": result.hidden, **spec, "options": _plain(dict(options)),
+             "status": result.status, "score": result.score}
+    for i, old in enumerate(REGISTRY):
+        if old["question"] == result.question:
+            REGISTRY[i] = entry
+            break
+    else:
+        REGISTRY.append(entry)
+    return entry
+
+
+def clear():
+    """Forget every record (e.g. between notebooks in one process)."""
+    REGISTRY.clear()

@@ -1,0 +1,212 @@
+"""The mutation catalogue: generic over models, and physically what its titles say."""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import course_lib as cl
+from course_lib.check.evaluate import Program
+from course_lib.check.reference import reference
+from course_lib.models.mutations import KINDS, Mutation, catalogue, combine
+
+BUILDERS = {
+    "single": lambda: cl.single_pendulum(),
+    "single_ft": lambda: cl.single_pendulum(friction=True, torque=True),
+    "double": lambda: cl.double_pendulum(),
+    "double_abs": lambda: cl.double_pendulum(angles="absolute"),
+    "double_ft": lambda: cl.double_pendulum(friction=True, torque=True),
+    "chain3": lambda: cl.pendulum_chain(3),
+    "chain3_abs": lambda: cl.pendulum_chain(3, angles="absolute"),
+}
+try:  # the Furuta pendulum: spatial, full inertia tensors, a DC motor
+    from course_lib.models.furuta import furuta_pendulum
+    BUILDERS["furuta"] = lambda: furuta_pendulum()
+except ImportError:  # pragma: no cover - the model arrives with its own issue
+    pass
+# Coriolis terms with two different rates do not exist when every link has its own absolute
+# angle: those mutations are the model itself there (harmless, they can never match).
+NO_CROSS_TERMS = {"coriolis_cross_missing", "coriolis_cross_half"}
+
+
+@functools.lru_cache(maxsize=None)
+def model(name):
+    return BUILDERS[name]()
+
+
+def _eval(ref, exprs):
+    values, _ = Program([sp.sympify(e) for e in exprs]).run(ref.env)
+    return values
+
+
+@pytest.mark.parametrize("name", sorted(BUILDERS))
+def test_catalogue_is_generic_and_every_mutation_changes_something(name):
+    mdl = model(name)
+    muts = catalogue(mdl)
+    keys = [m.key for m in muts]
+    assert len(keys) == len(set(keys))
+    ref = reference(mdl)
+    kinds = ("mass_matrix", "forcing", "kinetic_energy", "potential_energy", "equations")
+    for mut in muts:
+        assert mut.kinds <= KINDS and mut.title and mut.explanation.endswith((".", ")"))
+        changed = False
+        for kind in kinds:
+            if kind not in mut.kinds:
+                continue
+            values = ref.values(kind, mut)
+            assert values is not None, (mut.key, kind)
+            assert np.isfinite(values).all(), (mut.key, kind)
+            base = ref.values(kind)
+            changed |= not np.allclose(values, base, rtol=1e-9, atol=1e-12)
+        lin = ref.linearization([0.0] * ref.n, [0.0] * len(ref.inputs), mut) \
+            if "linearization" in mut.kinds else None
+        if lin is not None:
+            changed |= not np.allclose(lin, ref.linearization([0.0] * ref.n,
+                                                                [0.0] * len(ref.inputs)))
+        if not changed and mut.key in NO_CROSS_TERMS and "absolute" in mdl.name:
+            continue
+        assert changed, f"{mut.key} changes nothing in {mdl.name}"
+
+
+def test_expected_mutations_exist():
+    keys = {m.key for m in catalogue(model("double"))}
+    for key in ("no_inertia[1]", "no_inertia[2]", "no_inertia_all", "inertia_diag_only[2]",
+                "point_mass[2]", "point_mass_all", "uniform_rod_all", "parallel_axis_missing[1]",
+                "parallel_axis_twice[2]", "gravity_sign", "no_gravity", "weight_missing[2]",
+                "height_misses_length[1]", "velocity_misses_length[1]", "angles_absolute",
+                "coriolis_missing", "centrifugal_missing", "coriolis_cross_missing",
+                "coriolis_cross_half", "coriolis_sign", "kinetic_half", "diagonal_from_T",
+                "coupling_half", "coupling_sign", "offdiag_sign", "forcing_negated",
+                "sin_cos[theta1]+", "sin_cos[theta2]-", "sin_cos[theta1,theta2]+",
+                "small_angle_gravity", "small_angle_all", "order[1,0]", "row_order[1,0]"):
+        assert key in keys, key
+    abs_keys = {m.key for m in catalogue(model("double_abs"))}
+    assert "angles_relative" in abs_keys and "inertia_diag_only[2]" not in abs_keys
+    ft_keys = {m.key for m in catalogue(model("double_ft"))}
+    assert {"inputs_missing", "input_sign", "friction_missing", "friction_sign"} <= ft_keys
+    single = {m.key for m in catalogue(model("single"))}
+    assert "no_inertia_all" not in single and "coriolis_missing" not in single
+
+
+@pytest.mark.parametrize("name", ["double", "double_abs", "double_ft", "chain3"] +
+                         (["furuta"] if "furuta" in BUILDERS else []))
+def test_numeric_split_matches_the_symbolic_one(name):
+    mdl = model(name)
+    ref = reference(mdl)
+    eom = mdl.eom
+    P = ref.pieces()
+    cor = -(eom.coriolis * eom.u)
+    np.testing.assert_allclose(P["Cor"], _eval(ref, cor), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(P["G"], _eval(ref, eom.gravity), rtol=1e-9, atol=1e-9)
+    act = eom.actuation * eom.inputs if len(eom.inputs) else sp.zeros(eom.n, 1)
+    Q = eom.forcing - cor + eom.gravity - act  # friction: what remains
+    np.testing.assert_allclose(P["Fr"], _eval(ref, Q), rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(P["Act"], _eval(ref, act), rtol=1e-9, atol=1e-9)
+    # centrifugal: the squares of single rates in -C q'
+    rates = list(eom.u)
+    cen = sum((cor.xreplace({r: 0 for r in rates if r is not rj}) for rj in rates),
+              sp.zeros(eom.n, 1))
+    np.testing.assert_allclose(P["Cen"], _eval(ref, cen), rtol=1e-9, atol=1e-9)
+    # gravity linearized about q = 0
+    zero = {q: 0 for q in eom.q}
+    glin = eom.gravity.subs(zero) + eom.gravity.jacobian(eom.q).subs(zero) * eom.q
+    np.testing.assert_allclose(P["Glin"], _eval(ref, glin), rtol=1e-9, atol=1e-9)
+    V = eom.potential_energy
+    grad = sp.Matrix([V.diff(q) for q in eom.q]).subs(zero)
+    V2 = V.subs(zero) + (grad.T * eom.q)[0] + (eom.q.T * sp.hessian(V, eom.q).subs(zero) *
+                                                eom.q)[0] / 2
+    np.testing.assert_allclose(P["V2"], _eval(ref, [V2])[0], rtol=1e-9, atol=1e-9)
+
+
+def test_mean_mass_matrix_is_the_configuration_independent_part():
+    mdl = model("double")
+    ref = reference(mdl)
+    M = mdl.eom.mass_matrix
+    trig = {f: 0 for f in M.atoms(sp.sin, sp.cos)}
+    np.testing.assert_allclose(ref.pieces()["Mc"].reshape(4, -1), _eval(ref, M.xreplace(trig)),
+                               rtol=1e-9, atol=1e-12)
+
+
+def _by_key(name):
+    return {m.key: m for m in catalogue(model(name))}
+
+
+@pytest.mark.parametrize("name", ["double", "chain3"])
+def test_substitution_mutations_are_the_substituted_equations(name):
+    mdl = model(name)
+    ref = reference(mdl)
+    muts = _by_key(name)
+    eom = mdl.eom
+    s = mdl.symbols
+    cases = {
+        "no_inertia[2]": {s["I2"]: 0},
+        "point_mass[2]": {s["I2"]: 0, s["a2"]: s["L2"]},
+        "uniform_rod[1]": {s["a1"]: s["L1"] / 2, s["I1"]: s["m1"] * s["L1"] ** 2 / 12},
+        "gravity_sign": {s["g"]: -s["g"]},
+    }
+    for key, subs in cases.items():
+        for kind, expr in (("mass_matrix", eom.mass_matrix), ("forcing", eom.forcing)):
+            want = _eval(ref, expr.subs(subs))
+            np.testing.assert_allclose(ref.values(kind, muts[key]), want, rtol=1e-9, atol=1e-12,
+                                       err_msg=f"{key} {kind}")
+
+
+def test_inertia_on_the_diagonal_only():
+    mdl = model("double")
+    ref = reference(mdl)
+    I2 = mdl.symbols["I2"]
+    M = mdl.eom.mass_matrix.subs(I2, 0) + sp.Matrix([[0, 0], [0, I2]])
+    np.testing.assert_allclose(ref.values("mass_matrix", _by_key("double")["inertia_diag_only[2]"]),
+                               _eval(ref, M), rtol=1e-12)
+
+
+def test_angle_convention_mutation_is_the_variant_model():
+    mdl = model("double")
+    ref = reference(mdl)
+    other = cl.double_pendulum(angles="absolute")
+    want = _eval(ref, other.eom.mass_matrix)
+    got = ref.values("mass_matrix", _by_key("double")["angles_absolute"])
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+
+
+def test_wording_names_the_model_symbols():
+    muts = _by_key("double")
+    assert "theta1_dot + theta2_dot" in muts["no_inertia[2]"].explanation
+    assert "M[0, 0], M[0, 1] and M[1, 1]" in muts["no_inertia[2]"].explanation
+    assert muts["point_mass[2]"].title == "link 2 is a point mass at its end (a2 = L2, I2 = 0)"
+    single = _by_key("single")
+    assert single["no_inertia[1]"].title.startswith("the link has no rotational inertia (I = 0")
+    assert "I + m*a**2" in single["parallel_axis_missing[1]"].explanation
+    rel = _by_key("double_abs")["angles_relative"]
+    assert "measured from the downward vertical" in rel.explanation
+
+
+def test_combinations():
+    muts = _by_key("double")
+    both = combine(muts["point_mass_all"], muts["gravity_sign"])
+    assert both.key == "point_mass_all+gravity_sign"
+    assert both.title.startswith("every link is a point mass at its end, and gravity acts")
+    assert combine(muts["no_inertia[1]"], muts["point_mass[1]"]) is None  # same family
+    mixed = Mutation("x", "t", "e.", "other", subs={"g": sp.Integer(0)})
+    assert combine(muts["gravity_sign"], mixed) is None  # both substitute g
+    ref = reference(model("double"))
+    s = model("double").symbols
+    subs = {s["I1"]: 0, s["I2"]: 0, s["a1"]: s["L1"], s["a2"]: s["L2"], s["g"]: -s["g"]}
+    np.testing.assert_allclose(ref.values("forcing", both),
+                               _eval(ref, model("double").eom.forcing.subs(subs)), rtol=1e-9)
+
+
+def test_a_model_without_builder_gets_diagnoses_too():
+    built = cl.double_pendulum()
+    custom = cl.models.Model(name="my pendulum", system=built.system, parameters=built.parameters,
+                             derived={"kinetic_energy": built.kinetic_energy,
+                                      "potential_energy": built.potential_energy},
+                             links=built.links, gravity=built.gravity)
+    keys = {m.key for m in catalogue(custom)}
+    assert "no_inertia[2]" in keys and not any(k.startswith("angles_") for k in keys)
+    from course_lib import check
+    I2 = built.symbols["I2"]
+    M = cl.to_plain(built.eom.mass_matrix.subs(I2, 0))
+    assert check.mass_matrix(M, custom).details["matched"] == "no_inertia[2]"
