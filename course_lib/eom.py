@@ -255,9 +255,15 @@ class EOM:
 
     @cached_property
     def other_forces(self) -> sp.Matrix:
-        """``Q = forcing + C q' + G - B r``: friction and other non-conservative forces."""
-        rest = self.forcing + self.coriolis * self.u + self.gravity - self.actuation * self.inputs
-        return rest.applyfunc(lambda e: sp.expand(e))
+        """``Q(q, q')``: friction, back-emf and other non-conservative forces (no inputs).
+
+        The part of ``forcing - B r`` that is odd in the rates: ``C q'`` is quadratic and ``G``
+        independent of them, so they cancel exactly, with no trigonometric simplification
+        (``forcing + C q' + G - B r`` is the same thing only modulo sin^2 + cos^2 = 1).
+        """
+        rest = self.forcing - self.actuation * self.inputs
+        flipped = rest.xreplace({v: -v for v in self.u})
+        return ((rest - flipped) / 2).applyfunc(sp.expand)
 
     def accelerations(self, simplify: bool = False) -> sp.Matrix:
         """``u' = M^-1 forcing`` solved symbolically (LU); only sensible for a few DOF."""
@@ -295,7 +301,7 @@ class EOM:
 
 
 def _names(seq):
-    if isinstance(seq, (str, sp.Basic)):   # lagrange(T, V, "theta"): one coordinate
+    if isinstance(seq, (str, sp.Symbol, sp.core.function.AppliedUndef)):  # one, given bare
         seq = [seq]
     out = []
     for s in seq:
@@ -326,7 +332,9 @@ def lagrange(T, V, q, *, dissipation=0, power=0, inputs=(), parameters=None, nam
     dissipation : sympy.Expr, optional
         Rayleigh dissipation function ``D(q, q')`` (``b*theta_dot**2/2`` for viscous friction).
     power : sympy.Expr, optional
-        Supplied power ``Pi(q, q', r)``; ``dPi/dq'`` are the generalized input forces.
+        Supplied power ``Pi = sum_i Q_i(q, r) q_i'``, linear in the rates (``tau1*theta1_dot``);
+        ``dPi/dq'`` are the generalized input forces. Forces that depend on the rates, such as
+        a motor's back-emf, belong in ``dissipation`` (``k_t*k_m*theta1_dot**2/(2*R_m)``).
     inputs : sequence, optional
         Names or symbols of the inputs appearing in ``power`` (they become functions of t).
 
