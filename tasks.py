@@ -26,7 +26,9 @@ PY = BIN / ("python.exe" if os.name == "nt" else "python")
 
 # What the README's test command runs: unit tests, doctests of the library, and every tutorial
 # and solution notebook under nbval (exercises are checked by tests/test_exercises.py).
-PYTEST_ARGS = ["tests", "course_lib"]
+PYTEST_ARGS = ["tests", "course_lib", "tutorials", "solutions", "--nbval", "--nbval-current-env",
+               "--nbval-sanitize-with", "tests/nbval_sanitize.cfg",
+               "--ignore-glob=tests/*.ipynb", "--ignore-glob=course_lib/*.ipynb"]
 
 
 def _run(cmd, **kw):

@@ -1,0 +1,192 @@
+"""Grade one submitted notebook: read it however broken it is, run it, judge every question.
+
+:func:`grade_submission` turns the bytes of one student's notebook into a *record* (plain data,
+see :mod:`course_lib.grading.report`). It never raises for anything the notebook contains:
+
+==========================  ===========================================================
+problem code                when
+==========================  ===========================================================
+``unreadable-notebook``     not JSON, or JSON that is not a notebook (nothing runs)
+``not-utf8``                text that is not UTF-8 (read as Latin-1, then graded)
+``wrong-assignment``        none of this assignment's cells, questions or answer names
+``no-notebook``             a student folder with no notebook (or several, none named
+                            like the assignment)
+``too-large``               a notebook file over the size limit
+``kernel-start``            the kernel did not start
+``cell-timeout``            a cell was interrupted at the per-cell limit (later cells run)
+``notebook-timeout``        the notebook's time ran out (later cells not run)
+``kernel-hung``             the kernel did not recover from an interrupt
+``kernel-died``             the kernel exited (``os._exit``, crash, memory)
+``memory-limit``            a cell raised MemoryError at the memory limit
+``export-failed``           the answers could not be read (display machinery broken)
+``grader-error``            the grader could not finish a verdict
+``output-limit``            (note) more output than the cap; the rest was discarded
+``cell-errors``             (note) cells raised errors
+==========================  ===========================================================
+
+Every problem but the notes sets the status to ``needs review``; the questions answered before
+a crash or timeout are graded all the same (partial credit). Warnings and anything printed to
+stderr are ignored.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import time
+
+import nbformat
+
+from .execute import Execution, plan_exports, run_submission
+from .verdict import QuestionVerdict, judge
+
+__all__ = ["grade_submission", "read_notebook", "GRADER_VERSION", "NOTES"]
+
+#: Bumped when a change can alter a verdict; records of another version are regraded.
+GRADER_VERSION = "1"
+NOTES = {"output-limit", "cell-errors"}
+MAX_BYTES = 100_000_000
+
+
+class Unreadable(ValueError):
+    """A submission that is not a notebook."""
+
+
+def read_notebook(data: bytes):
+    """``(notebook, problems)`` from raw bytes; :class:`Unreadable` when it is no notebook.
+
+    Only code cells matter to the grader.
+
+    Examples
+    --------
+    >>> nb, problems = read_notebook(b'{"cells": [{"cell_type": "code", "source": ["x = 1"]}]}')
+    >>> [c.source for c in nb.cells], problems
+    (['x = 1'], [])
+    >>> read_notebook(b'{"cells": [')
+    Traceback (most recent call last):
+    ...
+    course_lib.grading.submission.Unreadable: the file is not valid notebook JSON (line 1, column 12): Expecting value
+    """
+    problems = []
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        text = data.decode("latin-1")
+        problems.append(("not-utf8", f"the file is not UTF-8 text (byte {exc.start}); it was read "
+                                     "as Latin-1, so some characters may have changed"))
+    try:
+        raw = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        where = f" (line {exc.lineno}, column {exc.colno})" if hasattr(exc, "lineno") else ""
+        raise Unreadable(f"the file is not valid notebook JSON{where}: "
+                         f"{getattr(exc, 'msg', exc)}") from None
+    if not isinstance(raw, dict):
+        raise Unreadable("the file is JSON but not a notebook (no cells)")
+    # Only the code cells matter: read them straight from the JSON (nbformat 4, or the
+    # worksheets of nbformat 3), without schema validation, so that a damaged notebook is
+    # salvaged cell by cell rather than refused.
+    cells = raw.get("cells")
+    if cells is None and isinstance(raw.get("worksheets"), list) and raw["worksheets"] \
+            and isinstance(raw["worksheets"][0], dict):
+        cells = raw["worksheets"][0].get("cells")
+    if not isinstance(cells, list):
+        raise Unreadable("the file is JSON but not a notebook (no list of cells)")
+    sources, ids = [], []
+    for c in cells:
+        if not isinstance(c, dict):
+            continue
+        ids.append(str(c.get("id", "")))
+        if c.get("cell_type") != "code":
+            continue
+        src = c.get("source", c.get("input", ""))
+        if isinstance(src, list):
+            src = "".join(s for s in src if isinstance(s, str))
+        if isinstance(src, str):
+            sources.append(src)
+    sources = [s.replace("\x00", "") for s in sources]
+    clean = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(s) for s in sources])
+    clean.metadata["course_lib_cell_ids"] = ids
+    return clean, problems
+
+
+def _looks_like(assignment, nb) -> bool:
+    """Does ``nb`` belong to ``assignment`` (its cell ids, question ids or answer names)?"""
+    ids = set(nb.metadata.get("course_lib_cell_ids", []))
+    if ids & set(assignment.cell_ids):
+        return True
+    text = "\n".join(c.source for c in nb.cells)
+    for q in assignment.questions:
+        if re.search(r"question\s*=\s*['\"]" + re.escape(q.id) + r"['\"]", text):
+            return True
+    words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", text))
+    names = {q.answer_name for q in assignment.questions}
+    return bool(names) and len(names & words) * 2 >= len(names)
+
+
+def _record(student, assignment, digest, size, filename):
+    return {"student": student, "status": "graded", "reasons": [], "notes": [],
+            "score": 0.0, "max_score": assignment.max_points,
+            "assignment": {"name": assignment.name, "sha256": assignment.sha256},
+            "submission": {"file": filename, "sha256": digest, "bytes": size},
+            "grader": {"version": GRADER_VERSION}, "questions": [], "cells": [], "timings": {},
+            "sandbox": {}}
+
+
+def _finish(rec, problems, verdicts):
+    for code, message in problems:
+        (rec["notes"] if code in NOTES else rec["reasons"]).append({"code": code,
+                                                                  "message": message})
+    if any(v.status == "error" for v in verdicts):
+        rec["reasons"].append({"code": "grader-error", "message":
+                               "the grader could not finish some verdicts (see the questions)"})
+    rec["questions"] = [v.to_dict() for v in verdicts]
+    rec["score"] = round(sum(v.score for v in verdicts), 6)
+    rec["status"] = "needs review" if rec["reasons"] else "graded"
+    return rec
+
+
+def _unrun(assignment, status, message):
+    return [QuestionVerdict(id=q.id, kind=q.kind, points=float(q.points), hidden=q.hidden,
+                            status=status, message=message) for q in assignment.questions]
+
+
+def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
+                     filename: str = "", problem=None) -> dict:
+    """The record of one submission (see the module docstring); never raises for bad input.
+
+    ``problem``: a ``(code, message)`` found before reading (e.g. no notebook in the folder).
+    """
+    t0 = time.monotonic()
+    digest = hashlib.sha256(data).hexdigest()
+    rec = _record(student, assignment, digest, len(data), filename)
+    if problem is not None:
+        return _finish(rec, [problem], _unrun(assignment, "missing", problem[1]))
+    if len(data) > MAX_BYTES:
+        p = ("too-large", f"the notebook is {len(data) / 1e6:.0f} MB, more than "
+                          f"{MAX_BYTES / 1e6:.0f} MB")
+        return _finish(rec, [p], _unrun(assignment, "not-run", p[1]))
+    try:
+        nb, problems = read_notebook(data)
+    except Unreadable as exc:
+        p = ("unreadable-notebook", str(exc))
+        return _finish(rec, [p], _unrun(assignment, "not-run", "not graded: " + str(exc)))
+    if not _looks_like(assignment, nb):
+        p = ("wrong-assignment", f"this notebook has none of the cells, questions or answer "
+                                 f"names of {assignment.name}; was the right file submitted?")
+        return _finish(rec, problems + [p], _unrun(assignment, "not-run", "not graded: " + p[1]))
+    plan = plan_exports([c.source for c in nb.cells], assignment.questions)
+    execution: Execution = run_submission(nb, plan, factory, limits)
+    problems += execution.problems
+    errors = [c for c in execution.cells if c.status == "error"]
+    if errors:
+        problems.append(("cell-errors", f"{len(errors)} cell(s) raised an error, first cell "
+                                        f"{errors[0].index + 1}: {errors[0].error}"))
+    t1 = time.monotonic()
+    verdicts = [judge(q, execution.values.get(q.answer), execution) for q in assignment.questions]
+    rec["cells"] = [{"index": c.index, "status": c.status, "seconds": c.seconds,
+                     "error": c.error} for c in execution.cells]
+    rec["sandbox"] = execution.sandbox
+    rec["timings"] = {**execution.timings, "verdicts": round(time.monotonic() - t1, 3),
+                      "total": round(time.monotonic() - t0, 3)}
+    rec["output_bytes"] = execution.output_bytes
+    return _finish(rec, problems, verdicts)

@@ -1,0 +1,222 @@
+"""Every verdict recomputed in the grader's own process, from answers read as data.
+
+:func:`judge` takes one question and what the kernel exported for it, parses the data under the
+whitelist of :mod:`course_lib.grading.wire`, and calls :func:`course_lib.check.verdict`, the very
+function behind the checks a student runs in the notebook, so a grade is what the student saw --
+minus anything the notebook did to its own copy of SymPy, NumPy or ``course_lib``.
+
+Before the check sees an answer, the grader itself turns away what no check should receive: text
+(a string is never parsed or evaluated here), values of types it cannot read, answers too large
+or too deeply nested. Each verdict runs under a wall-time bound (in the main thread), so a
+crafted answer cannot stall the batch. For hidden questions, the reference expressions are
+removed from whatever the check wrote, so feedback never reveals a hidden answer.
+"""
+from __future__ import annotations
+
+import difflib
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+
+from . import wire
+
+__all__ = ["QuestionVerdict", "judge", "VERDICT_TIMEOUT", "STATUSES"]
+
+#: Wall-time bound of one verdict in the grader, s.
+VERDICT_TIMEOUT = 60.0
+#: Question statuses: the check's four, and the grader's own.
+STATUSES = ("pass", "fail", "unanswered", "invalid", "missing", "not-run", "error")
+
+
+@dataclass
+class QuestionVerdict:
+    """The grade of one question.
+
+    ``status``: ``pass``/``fail``/``unanswered``/``invalid`` as the check decides; ``missing``
+    (no such variable), ``not-run`` (the notebook stopped before the answer existed) or ``error``
+    (the grader could not finish this verdict: needs review). ``where`` says when the answer was
+    read: right after the student's check cell, at a checkpoint, or at the end.
+    """
+
+    id: str
+    kind: str
+    points: float
+    hidden: bool
+    status: str
+    score: float = 0.0
+    message: str = ""
+    diagnosis: str | None = None
+    wrong_entries: list = field(default_factory=list)
+    where: str = ""
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class _Timeout(Exception):
+    pass
+
+
+@contextmanager
+def _bounded(seconds):
+    """Raise :class:`_Timeout` in the block after ``seconds`` (main thread only; else no bound)."""
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal,
+                                                                                 "setitimer"):
+        yield
+        return
+
+    def handler(signum, frame):
+        raise _Timeout()
+    old = signal.signal(signal.SIGALRM, handler)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _foreign(value, depth=0):
+    """The first part of ``value`` that no check may receive (text, unreadable types), or None."""
+    if isinstance(value, (wire.TextAnswer, wire.Unsupported)):
+        return value
+    if depth > 50:
+        return None
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            f = _foreign(v, depth + 1)
+            if f is not None:
+                return f
+    if isinstance(value, dict):
+        for k, v in value.items():
+            f = _foreign(k, depth + 1) or _foreign(v, depth + 1)
+            if f is not None:
+                return f
+    return None
+
+
+def _secrets(question, check):
+    """Text forms of the reference answer of a hidden question, to be kept out of feedback."""
+    exprs = []
+    try:
+        if question.kind == "compare" and question.expected is not None:
+            exprs.append(wire.decode(question.expected))
+        elif question.model:
+            model = check.model_from_spec(question.model)
+            eom = model.eom
+            exprs += {"mass_matrix": [eom.mass_matrix], "forcing": [eom.forcing],
+                      "kinetic_energy": [model.kinetic_energy],
+                      "potential_energy": [model.potential_energy],
+                      "equations": [eom.mass_matrix, eom.forcing]}.get(question.kind, [])
+    except Exception:  # noqa: BLE001 - redaction is a second line of defence
+        return []
+    from ..symbols import to_plain
+    out = set()
+    for e in exprs:
+        items = list(e) if hasattr(e, "__iter__") and not hasattr(e, "free_symbols") or \
+            hasattr(e, "shape") else [e]
+        for item in items:
+            for form in (item, to_plain(item)):
+                text = str(form)
+                if len(text) > 4:
+                    out.add(text)
+    return sorted(out, key=len, reverse=True)
+
+
+def _redact(text, secrets):
+    if not text:
+        return text
+    for s in secrets:
+        text = text.replace(s, "[hidden]")
+    return text
+
+
+def _check_module():
+    from .. import check
+    return check
+
+
+def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOUT):
+    """The :class:`QuestionVerdict` of ``question`` given its export (or None).
+
+    ``execution`` (an :class:`~course_lib.grading.execute.Execution`) gives the context of a
+    missing answer: the names the notebook defined and where it stopped.
+    """
+    start = time.monotonic()
+    base = dict(id=question.id, kind=question.kind, points=float(question.points),
+                hidden=question.hidden)
+    name = question.answer
+
+    def done(status, message, **kw):
+        return QuestionVerdict(**base, status=status, message=message,
+                               where=getattr(exported, "where", ""),
+                               seconds=round(time.monotonic() - start, 4), **kw)
+
+    if exported is None or (exported.data is None and not exported.missing and not exported.error):
+        stopped = _stopped(execution)
+        if stopped:
+            return done("not-run", f"not graded: {stopped} before `{name}` could be read.")
+        return done("missing", f"`{name}` could not be read from your notebook.")
+    if exported.missing:
+        hint = ""
+        names = list(getattr(execution, "names", []) or [])
+        close = difflib.get_close_matches(question.answer_name, names, n=1, cutoff=0.6)
+        if close:
+            hint = f" Did you rename it? Your notebook defines `{close[0]}`."
+        stopped = _stopped(execution)
+        if stopped:
+            return done("not-run", f"`{name}` was not defined when {stopped}.{hint}")
+        return done("missing", f"your notebook defines no `{question.answer_name}` (the answer "
+                               f"to question {question.id}); keep the variable name the exercise "
+                               f"gives.{hint}")
+    if exported.error:
+        return done("invalid", f"your answer `{name}` could not be read: {exported.error}")
+    try:
+        answer = wire.decode(exported.data)
+    except wire.WireError as exc:
+        return done("invalid", f"your answer `{name}` cannot be graded: {exc}.")
+    bad = _foreign(answer)
+    if isinstance(bad, wire.TextAnswer):
+        return done("invalid", f"your answer `{name}` is text, {bad}, not a SymPy expression: "
+                               "build it from SymPy symbols and functions (a string is never run "
+                               "as code by the grader).")
+    if isinstance(bad, wire.Unsupported):
+        return done("invalid", f"your answer `{name}` is (or contains) a {bad.type_name}, which "
+                               "is not something the grader reads: give a SymPy expression, "
+                               "matrix or list.")
+    check = _check_module()
+    options = dict(question.options or {})
+    meta = dict(question=question.id, points=question.points, hidden=question.hidden)
+    try:
+        with _bounded(timeout):
+            if question.kind == "compare":
+                expected = wire.decode(question.expected)
+                result = check.verdict("compare", answer, expected, **meta, **options)
+            else:
+                result = check.verdict(question.kind, answer, question.model, **meta, **options)
+    except _Timeout:
+        return done("error", f"the grader could not decide this answer within {timeout:g} s; "
+                             "your instructor will look at it.")
+    except Exception as exc:  # noqa: BLE001 - a grader bug must not cost a grade silently
+        return done("error", f"the grader failed on this answer ({type(exc).__name__}: {exc}); "
+                             "your instructor will look at it.")
+    secrets = _secrets(question, check) if question.hidden else []
+    diagnosis = result.diagnosis
+    return done(str(result.status), _redact(str(result.message or ""), secrets),
+                diagnosis=None if diagnosis is None else _redact(str(diagnosis), secrets),
+                score=float(result.score),
+                wrong_entries=[[int(i) for i in e] for e in result.wrong_entries])
+
+
+def _stopped(execution):
+    """"the kernel died in cell 7" etc. when the run did not reach the end, else ''."""
+    if execution is None:
+        return ""
+    for code, message in execution.problems:
+        if code in ("kernel-died", "kernel-hung", "notebook-timeout", "kernel-start",
+                    "export-failed"):
+            return message.split(";")[0]
+    return ""

@@ -1,0 +1,178 @@
+"""Animations of planar mechanisms from simulation results, small enough to store in a notebook.
+
+:func:`animate` draws a model (its :attr:`~course_lib.models.Model.points`) at evenly spaced
+instants of one or several simulation results and returns matplotlib's ``FuncAnimation`` as
+self-contained HTML (``to_jshtml``: PNG frames and a play/step control, no kernel needed to
+replay). Defaults keep a notebook light: 40 frames, a 3-inch figure at 60 dpi, each frame
+reduced to a 64-colour palette (about 5 kB a frame instead of 15). Several results of the same model (the full model beside a faulty one, two nearly equal
+initial conditions) are overlaid in different colours, which is how a wrong model is *seen* to
+drift away from the right one.
+
+What this module does not do: simulate (:func:`course_lib.simulate`) or draw spatial mechanisms.
+"""
+from __future__ import annotations
+
+import base64
+import io
+import re
+from collections.abc import Mapping
+
+import numpy as np
+import PIL.Image
+from matplotlib.animation import FuncAnimation
+from matplotlib.figure import Figure
+
+from .drawing import drawing
+
+__all__ = ["animate", "MAX_FRAMES"]
+
+#: More frames than this make a notebook heavy; :func:`animate` refuses them.
+MAX_FRAMES = 200
+
+
+def _one(model, pi):
+    if pi is None:
+        return model.parameter_values()
+    if isinstance(pi, Mapping):
+        return model.parameter_values(pi)
+    return np.asarray(pi, dtype=float)
+
+
+def _param_vectors(model, p, k):
+    """One parameter vector per run, from None, a mapping, a vector or a list of those."""
+    per_run = isinstance(p, (list, tuple)) and all(
+        pi is None or isinstance(pi, Mapping) or np.ndim(pi) == 1 for pi in p)
+    if not per_run:
+        return [_one(model, p)] * k
+    if len(p) != k:
+        raise ValueError(f"give one parameter vector per result: {k} results, {len(p)} vectors.")
+    return [_one(model, pi) for pi in p]
+
+
+def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trace="tip",
+            size=3.0, dpi=60, speed=1.0, title=None, as_html=True):
+    """Animate a planar mechanism along one or several simulation results.
+
+    Parameters
+    ----------
+    model : course_lib.models.Model
+        The model whose points are drawn.
+    results : SimulationResult or sequence of SimulationResult
+        Runs of that model (fields ``t``, ``q`` of shape (samples, coordinates), and ``p``).
+    p : array_like or mapping or sequence of them, optional
+        The parameter values of each run (vector or name -> value); default the ones each
+        result records (``result.p``), else the model's defaults.
+    labels : sequence of str, optional
+        One legend label per run.
+    frames : int
+        Number of frames (evenly spaced in time; at most :data:`MAX_FRAMES`).
+    t_span : (float, float), optional
+        The part of the runs to show (default: all the time they share).
+    trace : str or None
+        A point whose path is drawn behind the mechanism (default the tip); None for no trace.
+    size, dpi : float
+        Figure size in inches (square) and resolution.
+    speed : float
+        Playback speed relative to real time.
+    title : str, optional
+    as_html : bool
+        Return ``IPython.display.HTML`` (default) or the ``FuncAnimation`` itself.
+
+    Returns
+    -------
+    IPython.display.HTML or matplotlib.animation.FuncAnimation
+
+    Examples
+    --------
+    >>> import numpy as np, course_lib as cl
+    >>> from types import SimpleNamespace
+    >>> model = cl.single_pendulum()
+    >>> t = np.linspace(0, 1, 11)
+    >>> run = SimpleNamespace(t=t, q=0.5 * np.cos(3 * t)[:, None])     # q: (samples, coordinates)
+    >>> html = animate(model, run, frames=5)
+    >>> "<img" in html.data or "animation" in html.data
+    True
+    """
+    runs = list(results) if isinstance(results, (list, tuple)) else [results]
+    if not runs:
+        raise ValueError("give at least one simulation result to animate.")
+    if not 2 <= frames <= MAX_FRAMES:
+        raise ValueError(f"frames must be between 2 and {MAX_FRAMES} (notebooks store every "
+                         f"frame), got {frames}.")
+    if labels is not None and len(labels) != len(runs):
+        raise ValueError(f"{len(runs)} results but {len(labels)} labels.")
+    if p is None:
+        p = [getattr(r, "p", None) for r in runs]
+    ps = _param_vectors(model, p, len(runs))
+    d = drawing(model)
+    if trace is not None and trace not in d.names:
+        raise ValueError(f"no point {trace!r} to trace; the points are {d.names}.")
+
+    t0 = max(float(r.t[0]) for r in runs)
+    t1 = min(float(r.t[-1]) for r in runs)
+    if t_span is not None:
+        t0, t1 = max(t0, float(t_span[0])), min(t1, float(t_span[1]))
+    if not t1 > t0:
+        raise ValueError("the results share no time interval to animate"
+                         + (f" within t_span = {tuple(t_span)}." if t_span is not None else "."))
+    times = np.linspace(t0, t1, frames)
+    # results store q as (samples, coordinates); the drawing wants (coordinates, frames)
+    qs = [np.array([np.interp(times, r.t, qi) for qi in np.asarray(r.q).reshape(len(r.t), -1).T])
+          for r in runs]
+    pos = [d.positions(q, pi) for q, pi in zip(qs, ps)]
+    reach = max(d.extent(pi) for pi in ps)
+
+    fig = Figure(figsize=(size, size), dpi=dpi)
+    ax = fig.add_axes([0.02, 0.02, 0.96, 0.96] if title is None else [0.02, 0.02, 0.96, 0.88])
+    ax.set_xlim(-reach, reach)
+    ax.set_ylim(-reach, reach)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.plot([0], [0], "ks", ms=6)
+    if title:
+        fig.suptitle(title, fontsize=9)
+    lines, traces = [], []
+    for k, (q, pi) in enumerate(zip(qs, ps)):
+        color = f"C{k}"
+        label = labels[k] if labels is not None else None
+        lines.append(d.draw(ax, q[:, 0], pi, color=color, label=label))
+        if trace is not None:
+            (tr,) = ax.plot([], [], "-", color=color, lw=1, alpha=0.5)
+            traces.append(tr)
+    clock = ax.text(0.03, 0.95, "", transform=ax.transAxes, fontsize=8, va="top")
+    if labels is not None:
+        ax.legend(loc="lower right", fontsize=7, frameon=False)
+
+    def frame(i):
+        for k, q in enumerate(qs):
+            d.update(lines[k], q[:, i], ps[k])
+            if trace is not None:
+                traces[k].set_data(pos[k][trace][0, : i + 1], pos[k][trace][1, : i + 1])
+        clock.set_text(f"t = {times[i]:.2f} s")
+        return [*lines, *traces, clock]
+
+    interval = 1000.0 * (t1 - t0) / (frames - 1) / speed
+    anim = FuncAnimation(fig, frame, frames=frames, interval=interval, blit=False)
+    if not as_html:
+        return anim
+    from IPython.display import HTML
+    return HTML(_palette_frames(anim.to_jshtml(default_mode="loop")))
+
+
+_FRAME = re.compile(r"data:image/png;base64,([A-Za-z0-9+/=\\\n]+)")
+
+
+def _palette_frames(html: str, colors: int = 64) -> str:
+    """The same animation with every PNG frame reduced to a small colour palette.
+
+    A drawing of a few lines needs few colours; a palette PNG is about a third of the size of
+    the RGBA frame matplotlib writes, which matters because every frame is stored in the notebook.
+    """
+    def shrink(match):
+        raw = base64.b64decode(match.group(1).replace("\\\n", "").replace("\n", ""))
+        img = PIL.Image.open(io.BytesIO(raw)).convert("RGB").quantize(colors)
+        out = io.BytesIO()
+        img.save(out, format="png", optimize=True)
+        return "data:image/png;base64," + base64.b64encode(out.getvalue()).decode("ascii")
+    return _FRAME.sub(shrink, html)

@@ -1,0 +1,313 @@
+"""Interactive exploration: sliders for parameters and initial conditions, one figure redrawn.
+
+:class:`Explorer` is an ipywidgets box: a slider per chosen parameter or initial condition,
+one figure (coordinates over time beside the path of the tip), and a one-line readout. Every
+slider change re-simulates the model (:func:`course_lib.simulate`) and redraws the *same*
+figure: the lines get new data and the figure is rendered once to PNG into an ``Image`` widget,
+so nothing is re-created and nothing flickers. The figure is a bare
+:class:`matplotlib.figure.Figure`, not a pyplot one, so the inline backend does not print it a
+second time at the end of the cell.
+
+Why not ``ipywidgets.interact``: it rebuilds the figure on every change (slower, and it flickers)
+and cannot keep the last good picture when a simulation fails. Why not ipympl: the course runs
+with the plain inline backend, which works the same in JupyterLab, in nbval and in a static view.
+
+A change costs the simulation plus the drawing; :attr:`Explorer.timings` records both and
+``benchmarks/bench_widget.py`` prints them for the double pendulum.
+"""
+from __future__ import annotations
+
+import io
+import time
+from collections.abc import Mapping
+
+import ipywidgets as widgets
+import matplotlib.ticker
+import numpy as np
+import PIL.Image
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from ..symbols import to_plain
+from .drawing import drawing
+
+__all__ = ["Explorer"]
+
+
+def _spec(spec, what):
+    if isinstance(spec, Mapping):
+        return dict(spec)
+    try:
+        lo, hi, *rest = spec
+    except (TypeError, ValueError):
+        raise TypeError(f"{what}: give a range (min, max) or (min, max, step), got {spec!r}.") from None
+    if not hi > lo:
+        raise ValueError(f"{what}: the range ({lo}, {hi}) is empty; give min < max.")
+    return {"min": float(lo), "max": float(hi), "step": float(rest[0]) if rest else (hi - lo) / 100}
+
+
+class Explorer(widgets.VBox):
+    """Re-simulate a model and redraw one figure whenever a slider moves.
+
+    Parameters
+    ----------
+    model : course_lib.models.Model
+    x0 : array_like, shape (2n,)
+        Initial state ``[q, u]`` in rad and rad/s.
+    t_span : (float, float)
+        Simulated interval (s).
+    parameters : mapping of str to (min, max) or (min, max, step), optional
+        Parameters to put on sliders, in their SI units; they start at ``p`` (or the defaults).
+    initial : mapping of str to (min, max) or (min, max, step), optional
+        Initial conditions to put on sliders, **in degrees** (deg/s for rates): keys are
+        coordinate names (``"theta1"``) or their rates (``"theta1_dot"`` or the speed ``"u1"``).
+    p : mapping or array_like, optional
+        Parameter values of everything not on a slider.
+    method, rtol, atol : optional
+        Passed to :func:`course_lib.simulate` (looser than the library's defaults: a picture
+        needs three digits, not ten).
+    samples : int
+        Points per curve.
+    trace : str or None
+        The point whose path is drawn on the right (default ``"tip"``); None for the time plot only.
+    readout : callable, optional
+        ``readout(result) -> str`` for the line under the figure.
+    size : (float, float), dpi : int
+
+    Attributes
+    ----------
+    controls : dict of str to ipywidgets.FloatSlider
+    image : ipywidgets.Image
+        The rendered figure.
+    figure : matplotlib.figure.Figure
+    result : SimulationResult
+        The last simulation.
+    timings : list of dict
+        For each redraw: ``simulate``, ``draw`` and ``total`` in seconds.
+
+    Examples
+    --------
+    >>> import numpy as np, course_lib as cl
+    >>> ex = Explorer(cl.single_pendulum(), [np.pi / 3, 0.0], (0.0, 2.0),
+    ...               parameters={"m": (0.1, 2.0)}, initial={"theta": (-170, 170)})
+    >>> sorted(ex.controls)
+    ['m', 'theta']
+    >>> ex.controls["theta"].value = 30.0          # re-simulates and redraws
+    >>> round(float(ex.result.q[0, 0]), 4)            # the new release angle, in rad
+    0.5236
+    """
+
+    def __init__(self, model, x0, t_span=(0.0, 10.0), *, parameters=None, initial=None, p=None,
+                 method="RK45", rtol=1e-6, atol=1e-8, samples=300, trace="tip", readout=None,
+                 size=(7.0, 2.6), dpi=90, **kwargs):
+        from ..codegen import numeric
+
+        self.model = model
+        self.numeric = numeric(model)
+        n = self.numeric.n
+        self.x0 = np.asarray(x0, dtype=float).ravel()
+        if self.x0.size != 2 * n:
+            raise ValueError(f"x0 has {self.x0.size} entries; {model.name} needs {2 * n}: "
+                             f"[{', '.join(self._state_names())}].")
+        self.t_span = (float(t_span[0]), float(t_span[1]))
+        self.t_eval = np.linspace(*self.t_span, int(samples))
+        self.p = model.parameter_values(p) if (p is None or isinstance(p, Mapping)) else \
+            np.asarray(p, dtype=float)
+        self.options = dict(method=method, rtol=rtol, atol=atol)
+        self.readout_fn = readout or self._default_readout
+        self.trace = trace
+        self.timings = []
+        self.result = None
+        self._extent = {}
+
+        self.controls = {}
+        self._param_index = {}
+        for name, spec in (parameters or {}).items():
+            par = model.parameter(name)            # clear error for an unknown name
+            k = model.parameter_names.index(par.name)
+            opts = _spec(spec, f"parameter {name!r}")
+            self._param_index[name] = k
+            self.controls[name] = widgets.FloatSlider(
+                value=float(np.clip(self.p[k], opts["min"], opts["max"])),
+                description=f"{name} ({par.unit})", continuous_update=False,
+                style={"description_width": "initial"}, readout_format=".3g", **opts)
+        self._state_index = {}
+        names = self._state_names()
+        for name, spec in (initial or {}).items():
+            k = self._state_lookup(name, names)
+            opts = _spec(spec, f"initial condition {name!r}")
+            self._state_index[name] = k
+            unit = "deg/s" if k >= n else "deg"
+            self.controls[name] = widgets.FloatSlider(
+                value=float(np.clip(np.degrees(self.x0[k]), opts["min"], opts["max"])),
+                description=f"{name}(0) ({unit})", continuous_update=False,
+                style={"description_width": "initial"}, readout_format=".1f", **opts)
+
+        self.figure = Figure(figsize=size, dpi=dpi, layout="constrained")
+        self._canvas = FigureCanvasAgg(self.figure)
+        self._background, self._limits, self._moving = None, None, []
+        self._build_axes()
+        # shown at its own pixel size: a stretched PNG looks blurred
+        self.image = widgets.Image(format="png", width=int(size[0] * dpi), height=int(size[1] * dpi))
+        self.message = widgets.HTML()
+        for c in self.controls.values():
+            c.observe(self.update, names="value")
+        super().__init__(children=[*self.controls.values(), self.image, self.message], **kwargs)
+        self.update()
+
+    # --- state names ------------------------------------------------------------------------
+    def _state_names(self):
+        qn = [str(to_plain(q)) for q in self.model.q]
+        return qn + [f"{q}_dot" for q in qn]
+
+    def _state_lookup(self, name, names):
+        if name in names:
+            return names.index(name)
+        un = [str(to_plain(u)) for u in self.model.u]
+        if name in un:
+            return len(self.model.q) + un.index(name)
+        raise KeyError(f"{self.model.name} has no state {name!r}; the state is "
+                       f"[{', '.join(names)}] (speeds may also be called {', '.join(un)}).")
+
+    # --- drawing ----------------------------------------------------------------------------
+    def _build_axes(self):
+        fig = self.figure
+        ncols = 2 if self.trace else 1
+        axes = fig.subplots(1, ncols, width_ratios=[2, 1] if ncols == 2 else None)
+        axes = np.atleast_1d(axes)
+        ax = axes[0]
+        self._lines = [ax.plot([], [], label=name, animated=True)[0]
+                       for name in self._state_names()[: self.numeric.n]]
+        self._moving += self._lines
+        ax.set_xlim(*self.t_span)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("angle (deg)")          # modulo 360 once a link goes over the top
+        ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=len(self._lines),
+                  frameon=False, borderaxespad=0.1)         # above the axes, off the curves
+        ax.grid(alpha=0.3)
+        self._ax = ax
+        if self.trace:
+            d = drawing(self.model)
+            self._drawing = d
+            pa = axes[1]
+            pa.set_aspect("equal")
+            pa.set_xticks([])
+            pa.set_yticks([])
+            pa.plot([0], [0], "ks", ms=4)
+            (self._path,) = pa.plot([], [], "-", lw=0.8, color="C3", alpha=0.7, animated=True)
+            self._mech = d.draw(pa, self.x0[: self.numeric.n], self.p, color="0.3", lw=2)
+            self._mech.set_animated(True)
+            self._moving += [self._path, self._mech]
+            pa.set_title(f"{self.trace} path, start in grey", fontsize=8)
+            self._pax = pa
+
+    def _render(self, limits):
+        """The figure as PNG bytes, redrawing only the moving artists when the axes are unchanged.
+
+        A full Agg draw (ticks, labels, layout) happens only when the axis limits change; its
+        picture without the moving lines is kept, and every other redraw pastes it back and
+        draws just the lines on top (blitting). PNG compression level 1 is ~5x faster than the
+        default and the picture is small anyway.
+        """
+        canvas = self._canvas
+        if self._background is None:
+            # Lay the figure out once, with the widest tick labels it may get, then freeze the
+            # layout: later full redraws skip the layout engine.
+            self._apply_limits(((-1000.0, 1000.0), limits[1]))      # the widest tick labels
+            canvas.draw()
+            self.figure.set_layout_engine("none")
+        if self._background is None or limits != self._limits:
+            self._apply_limits(limits)
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+            self._limits = limits
+        else:
+            canvas.restore_region(self._background)
+        for artist in self._moving:
+            artist.axes.draw_artist(artist)
+        width, height = canvas.get_width_height()
+        img = PIL.Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        buf = io.BytesIO()
+        img.save(buf, format="png", compress_level=1)
+        return buf.getvalue()
+
+    def _apply_limits(self, limits):
+        (lo, hi), reach = limits
+        self._ax.set_ylim(lo, hi)
+        if (lo, hi) == (-180.0, 180.0):
+            self._ax.set_yticks([-180, -90, 0, 90, 180])
+        else:
+            self._ax.yaxis.set_major_locator(matplotlib.ticker.AutoLocator())
+        if self.trace:
+            self._pax.set_xlim(-reach, reach)
+            self._pax.set_ylim(-reach, reach)
+
+    @staticmethod
+    def _nice_range(lo, hi):
+        """Angle-axis limits on a coarse grid, so that most slider moves keep the same axes."""
+        step = 30.0 if hi - lo <= 360 else 90.0
+        margin = 0.05 * step                     # keep the curve off the frame
+        return (float(step * np.floor((lo - margin) / step)),
+                float(step * np.ceil((hi + margin) / step)))
+
+    @staticmethod
+    def _default_readout(res):
+        E = np.asarray(res.energy)
+        drift = float(np.max(np.abs(E - E[0])))
+        return f"energy drift {drift:.1e} J over the run"
+
+    def values(self):
+        """The parameter vector and initial state the sliders currently set."""
+        p, x0 = self.p.copy(), self.x0.copy()
+        for name, k in self._param_index.items():
+            p[k] = self.controls[name].value
+        for name, k in self._state_index.items():
+            x0[k] = np.radians(self.controls[name].value)
+        return p, x0
+
+    def update(self, change=None):
+        """Re-simulate with the slider values and redraw (the sliders call this)."""
+        from ..simulate import SimulationError, simulate
+
+        start = time.perf_counter()
+        p, x0 = self.values()
+        try:
+            res = simulate(self.numeric, x0, self.t_span, p=p, t_eval=self.t_eval,
+                           outputs=False, **self.options)
+        except (SimulationError, ValueError, ArithmeticError) as exc:
+            self.message.value = f"<b>simulation failed</b>: {exc}"
+            return
+        mid = time.perf_counter()
+        self.result = res
+        q = np.asarray(res.q).reshape(len(res.t), -1).T      # (coordinates, samples)
+        deg = np.degrees(q)
+        if np.max(np.abs(deg)) > 180.0:
+            # a link that goes over the top: show the angle modulo a turn, on fixed axes, with
+            # a gap where it wraps round (no vertical line across the plot)
+            deg = (deg + 180.0) % 360.0 - 180.0
+            wraps = np.abs(np.diff(deg, axis=1)) > 180.0
+            deg[:, 1:][wraps] = np.nan
+            yrange = (-180.0, 180.0)
+        else:
+            lo, hi = float(deg.min()), float(deg.max())
+            yrange = self._limits[0] if self._limits else None
+            # keep the axes while the curves fit and fill a fair part of them (fewer redraws)
+            if yrange is None or lo < yrange[0] or hi > yrange[1] or \
+                    (hi - lo) < 0.4 * (yrange[1] - yrange[0]):
+                yrange = self._nice_range(lo, hi)
+        for line, row in zip(self._lines, deg):
+            line.set_data(res.t, row)
+        reach = None
+        if self.trace:
+            pos = self._drawing.positions(q, p)
+            self._path.set_data(*pos[self.trace])
+            self._drawing.update(self._mech, q[:, 0], p)
+            key = p.tobytes()
+            if key not in self._extent:
+                self._extent[key] = self._drawing.extent(p)
+            reach = self._extent[key]
+        self.image.value = self._render((yrange, reach))
+        end = time.perf_counter()
+        self.timings.append({"simulate": mid - start, "draw": end - mid, "total": end - start})
+        # no timing in the readout: the stored widget state stays the same from run to run
+        self.message.value = self.readout_fn(res)

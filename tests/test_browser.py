@@ -1,0 +1,196 @@
+"""Stages 00-02 in a real JupyterLab, in headless Chromium: run all, nothing errors but the tagged
+cells, the LaTeX is typeset by MathJax, a slider re-draws its figure.
+
+Needs Debian's Chromium and Playwright (no browser download: ``executable_path``)::
+
+    apt-get install chromium
+    .venv/bin/pip install playwright pytest-playwright
+
+Without them the test is skipped with that message. The server runs on 127.0.0.1 with a token,
+isolated settings (no news, no autosave) and a temporary copy of tutorials/, so nothing is
+written into the repository; every request to another host is blocked and recorded. About
+10-30 s per notebook. Screenshots go to ``$SHOT_DIR`` (default: the temporary folder).
+"""
+import os
+import re
+import secrets
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from pathlib import Path
+from urllib.parse import urlparse
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = os.environ.get("CHROMIUM", "/usr/bin/chromium")
+ENABLE = ("install Debian's Chromium and Playwright to run it: `apt-get install chromium` and "
+          "`.venv/bin/pip install playwright pytest-playwright` (no browser download needed)")
+
+if not os.path.exists(CHROMIUM):
+    pytest.skip(f"browser test skipped: no Chromium at {CHROMIUM}; {ENABLE}",
+                allow_module_level=True)
+try:
+    import pytest_playwright  # noqa: F401  (provides the page fixture)
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+    from playwright.sync_api import expect
+except ImportError:
+    pytest.skip(f"browser test skipped: Playwright is not installed; {ENABLE}",
+                allow_module_level=True)
+
+from course_lib import notebooks as nbs  # noqa: E402
+
+# pytest-playwright's own session fixture warns under recent pytest; not ours to fix
+pytestmark = pytest.mark.filterwarnings("ignore:Session-scoped fixtures defined as instance methods")
+
+IDLE = "Python 3 (ipykernel) | Idle"
+ERR = '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]'
+STAGES = ["00_getting_started", "01_single_pendulum", "02_double_pendulum"]
+
+
+@pytest.fixture(scope="session")
+def course_copy(tmp_path_factory):
+    root = tmp_path_factory.mktemp("lab_course")
+    shutil.copytree(ROOT / "tutorials", root / "tutorials")
+    return root
+
+
+@pytest.fixture(scope="session")
+def lab(course_copy):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    token, state = secrets.token_hex(16), tempfile.mkdtemp(dir=os.environ.get("LAB_STATE_PARENT"))
+    for ext, body in [("apputils-extension/notification", '{"fetchNews": "false", "checkForUpdates": false}'),
+                      ("docmanager-extension/plugin", '{"autosave": false}'),   # no news toast; never save
+                      ("notebook-extension/tracker", '{"windowingMode": "none"}')]:  # every cell in the DOM
+        os.makedirs(os.path.dirname(f"{state}/settings/@jupyterlab/{ext}"), exist_ok=True)
+        with open(f"{state}/settings/@jupyterlab/{ext}.jupyterlab-settings", "w") as fh:
+            fh.write(body)
+    cmd = [sys.executable, "-m", "jupyter", "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
+           f"--IdentityProvider.token={token}", f"--ServerApp.root_dir={course_copy}",
+           "--LabApp.news_url=None", "--LabApp.extension_manager=readonly",
+           "--LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate",
+           f"--LabApp.workspaces_dir={state}/ws", f"--LabApp.user_settings_dir={state}/settings"]
+    if os.geteuid() == 0:
+        cmd.append("--allow-root")
+    env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}   # it leaks into kernels
+    log = open(f"{state}/lab.log", "w")
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                            env=dict(env, JUPYTER_RUNTIME_DIR=f"{state}/rt"))
+    url = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(200):
+            assert proc.poll() is None, open(f"{state}/lab.log").read()[-2000:]
+            try:
+                urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=2)
+                break
+            except OSError:
+                time.sleep(0.3)
+        yield url, token
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+        shutil.rmtree(state, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def browser_type_launch_args(browser_type_launch_args):      # pytest-playwright
+    return {**browser_type_launch_args, "executable_path": CHROMIUM,
+            "args": ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                     "--disable-component-update", "--disable-sync", "--no-first-run"]}
+
+
+@pytest.fixture(scope="session")
+def browser_context_args(browser_context_args):
+    return {**browser_context_args, "viewport": {"width": 1400, "height": 2000}}
+
+
+@pytest.fixture
+def run_all(page, lab):
+    blocked = []
+
+    def route(r):          # only our server may answer
+        if urlparse(r.request.url).hostname == "127.0.0.1":
+            r.continue_()
+        else:
+            blocked.append(r.request.url)
+            r.abort()
+    page.route("**/*", route)
+
+    def _run(name):
+        page.goto(f"{lab[0]}/lab/tree/{name}?reset&token={lab[1]}")
+        status = page.locator("#jp-main-statusbar")
+        expect(status).to_contain_text(IDLE, timeout=90_000)
+        # clear the stored outputs first: their prompts would fool the wait below
+        for top, item in [("Edit", "Clear Outputs of All Cells"), ("Run", "Run All Cells")]:
+            page.locator(".lm-MenuBar-itemLabel", has_text=top).first.click()
+            page.locator(".lm-Menu-itemLabel").get_by_text(item, exact=True).click()
+        prompts = "[...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')]"
+        done = f"(() => {{ const ps = {prompts}; return ps.length > 0 && ps.every(e => /\\[\\d+\\]/.test(e.textContent)); }})()"
+        stopped = (f"(document.querySelector('{ERR}') && !{prompts}.some(e => e.textContent.includes('*')))")
+        page.wait_for_function(f"() => {done} || {stopped}", timeout=180_000)  # Run All halts at an error
+        expect(status).to_contain_text(IDLE, timeout=90_000)
+        try:    # a tagged error does not halt Run All: give the rest of the cells their turn
+            page.wait_for_function(f"() => {done}", timeout=20_000)
+        except PlaywrightTimeout:
+            pass  # the assertions below say which cells did not run
+        return page.locator(".jp-NotebookPanel:not(.lm-mod-hidden)")
+    _run.blocked = blocked
+    return _run
+
+
+def expected_errors(stem):
+    """The error names of the cells tagged raises-exception, from the committed notebook."""
+    nb = nbs.read_notebook(ROOT / "tutorials" / f"{stem}.ipynb")
+    names = []
+    for cell in nb.cells:
+        if "raises-exception" in cell.get("metadata", {}).get("tags", []):
+            names += [o.ename for o in cell.get("outputs", []) if o.output_type == "error"]
+    return names
+
+
+@pytest.mark.parametrize("stem", STAGES)
+def test_stage_runs_in_jupyterlab(stem, run_all, page):
+    nb = run_all(f"tutorials/{stem}.ipynb")
+    errors = nb.locator(ERR)
+    expected = expected_errors(stem)
+    texts = [errors.nth(i).text_content() or "" for i in range(errors.count())]
+    assert len(texts) == len(expected), (
+        f"{len(texts)} error/stderr outputs, {len(expected)} expected (the tagged cells):\n"
+        + "\n---\n".join(t[:500] for t in texts))
+    for name, text in zip(expected, texts):
+        assert name in text, f"expected a {name} from the tagged cell, got:\n{text[:500]}"
+    # every code cell ran, also after the failing ones
+    prompts = nb.locator(".jp-CodeCell .jp-InputPrompt").all_text_contents()
+    assert prompts and all(re.fullmatch(r"\[\d+\]:", p.strip()) for p in prompts), prompts
+
+    expect(nb.locator(".jp-RenderedLatex mjx-container").first).to_be_visible()     # SymPy output
+    expect(nb.locator(".jp-RenderedMarkdown mjx-container").first).to_be_visible()  # equations in text
+    if stem != "00_getting_started":
+        expect(nb.locator(".jp-RenderedImage img").first).to_be_visible()            # plots
+        expect(nb.locator(".jp-RenderedHTMLCommon .animation img").first).to_be_visible()
+
+    # a slider re-simulates and redraws: the widget's image changes
+    slider = nb.locator(".widget-slider").first
+    image = nb.locator(".widget-image").first
+    expect(image).to_be_visible(timeout=30_000)
+    before = image.get_attribute("src")
+    readout = slider.locator(".widget-readout").inner_text()
+    slider.locator(".noUi-handle").focus()
+    page.keyboard.press("ArrowRight")
+    expect(slider.locator(".widget-readout")).not_to_have_text(readout)
+    page.wait_for_function("([el, src]) => el.getAttribute('src') !== src",
+                           arg=[image.element_handle(), before], timeout=30_000)
+    page.screenshot(path=os.path.join(os.environ.get("SHOT_DIR", tempfile.gettempdir()),
+                                      f"{stem}.png"))
+    # only the icon font of matplotlib's animation player is fetched from outside (and blocked)
+    assert all("font-awesome" in u for u in run_all.blocked), run_all.blocked

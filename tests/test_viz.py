@@ -1,0 +1,148 @@
+"""course_lib.viz: drawings, animations, plots, the Explorer widget and the LaTeX printer."""
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+import sympy as sp  # noqa: E402
+
+import course_lib as cl  # noqa: E402
+from course_lib import viz  # noqa: E402
+from course_lib.simulate import simulate  # noqa: E402
+
+# an animation built and inspected but never rendered warns when it is garbage-collected
+pytestmark = pytest.mark.filterwarnings("ignore:Animation was deleted without rendering")
+
+MODELS = {"single": cl.single_pendulum, "double": cl.double_pendulum,
+          "double_absolute": lambda: cl.double_pendulum(angles="absolute")}
+
+
+@pytest.fixture(scope="module", params=sorted(MODELS))
+def model(request):
+    return MODELS[request.param]()
+
+
+def test_drawing_puts_the_tip_at_the_sum_of_the_links(model):
+    d = viz.drawing(model)
+    assert d is viz.drawing(model), "compiled once per model"
+    p = model.parameter_values()
+    q = np.array([0.3, -0.7][: model.n_dof])
+    tip = d.positions(q, p)["tip"]
+    lengths = [p[model.parameter_names.index(link.length.name)] for link in model.links]
+    absolute = np.cumsum(q) if model.options.get("angles", "relative") == "relative" else q
+    expected = [sum(L * np.sin(a) for L, a in zip(lengths, absolute)),
+                -sum(L * np.cos(a) for L, a in zip(lengths, absolute))]
+    assert np.allclose(tip, expected)
+    many = d.positions(np.tile(q[:, None], (1, 5)), p)["tip"]
+    assert many.shape == (2, 5) and np.allclose(many[:, 3], expected)
+    assert d.positions(q, p)["O"].tolist() == [0.0, 0.0]
+
+
+def test_drawing_rejects_a_wrong_number_of_coordinates():
+    d = viz.drawing(cl.double_pendulum())
+    with pytest.raises(ValueError, match="2 coordinates"):
+        d.positions(np.zeros(3), cl.double_pendulum().parameter_values())
+
+
+def run(model, seconds=1.0, n=51):
+    x0 = np.r_[np.full(model.n_dof, 0.4), np.zeros(model.n_dof)]
+    return simulate(model, x0, (0, seconds), t_eval=np.linspace(0, seconds, n))
+
+
+def test_animation_is_small_html_with_one_image_per_frame(model):
+    html = viz.animate(model, [run(model), run(model)], labels=["a", "b"], frames=12).data
+    assert html.count("data:image/png;base64") == 12
+    assert len(html) < 12 * 20_000, "frames of a stored animation must stay small"
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    (dict(frames=1), "frames must be between"),
+    (dict(frames=500), "frames must be between"),
+    (dict(labels=["only one", "two"]), "1 results but 2 labels"),
+    (dict(trace="nowhere"), "no point 'nowhere'"),
+    (dict(t_span=(5, 6)), "no time interval"),
+])
+def test_animation_arguments_are_checked(kwargs, words):
+    model = cl.single_pendulum()
+    with pytest.raises(ValueError, match=words):
+        viz.animate(model, run(model), **kwargs)
+
+
+def test_animation_uses_the_parameters_each_result_recorded():
+    model = cl.single_pendulum()
+    short = simulate(model, [0.4, 0], (0, 1), p={"L": 0.1}, t_eval=np.linspace(0, 1, 11))
+    anim = viz.animate(model, short, frames=3, as_html=False)
+    line = anim._fig.axes[0].lines[1]               # the link, drawn at the first frame
+    assert np.isclose(np.hypot(line.get_xdata()[-1], line.get_ydata()[-1]), 0.1)
+
+
+def test_plots_return_their_axes():
+    model = cl.double_pendulum()
+    res = run(model)
+    assert viz.plot_coordinates(res, model=model).get_legend_handles_labels()[1] == ["theta1",
+                                                                                     "theta2"]
+    assert viz.plot_energy(res, relative=True).get_ylabel() == "relative energy drift"
+    assert viz.plot_outputs(res, ["R_x", "R_y"], units="N").get_ylabel() == "R_x, R_y (N)"
+    assert len(viz.plot_runs({"a": res, "b": res}, index=1).lines) == 2
+    rows = [{"method": "RK45", "error": 1e-5, "cpu_time": 0.01},
+            {"method": "ode4", "error": 0.0, "cpu_time": 0.02}]
+    assert len(viz.plot_error_vs_cpu(rows).lines) == 2
+    with pytest.raises(KeyError, match="no output"):
+        viz.plot_outputs(res, "torque")
+    import matplotlib.pyplot as plt
+    plt.close("all")
+
+
+def test_explorer_resimulates_and_redraws_on_a_slider_change():
+    model = cl.double_pendulum()
+    ex = viz.Explorer(model, np.radians([30, 0, 0, 0]), (0, 2), parameters={"m2": (0.1, 2.0)},
+                      initial={"theta1": (-90, 90), "theta2_dot": (-100, 100)})
+    first, png = ex.result, bytes(ex.image.value)
+    assert png.startswith(b"\x89PNG")
+    ex.controls["theta1"].value = 45.0
+    assert np.isclose(ex.result.q[0, 0], np.radians(45)) and ex.result is not first
+    assert bytes(ex.image.value) != png
+    ex.controls["m2"].value = 1.0
+    assert np.isclose(ex.result.p[model.parameter_names.index("m2")], 1.0)
+    ex.controls["theta2_dot"].value = 50.0
+    assert np.isclose(ex.result.u[0, 1], np.radians(50))
+    assert len(ex.timings) == 4 and all(t["total"] > 0 for t in ex.timings)
+    assert "energy drift" in ex.message.value
+
+
+def test_explorer_names_what_is_wrong():
+    model = cl.double_pendulum()
+    with pytest.raises(KeyError, match="Did you mean 'm2'"):
+        viz.Explorer(model, np.zeros(4), parameters={"m3": (0, 1)})
+    with pytest.raises(KeyError, match="no state 'phi'"):
+        viz.Explorer(model, np.zeros(4), initial={"phi": (0, 1)})
+    with pytest.raises(ValueError, match="needs 4"):
+        viz.Explorer(model, np.zeros(3))
+    with pytest.raises(ValueError, match="range"):
+        viz.Explorer(model, np.zeros(4), parameters={"m2": (1, 1)})
+
+
+def test_explorer_reports_a_failed_simulation_and_keeps_the_last_picture(monkeypatch):
+    ex = viz.Explorer(cl.single_pendulum(), [0.5, 0.0], (0, 1), parameters={"m": (0.1, 1)})
+    png = bytes(ex.image.value)
+    sim = sys.modules["course_lib.simulate"]      # cl.simulate is the function of that name
+
+    def broken(*args, **kwargs):
+        raise sim.SimulationError("boom", time=0.5, cause=sim.NONFINITE)
+    monkeypatch.setattr(sim, "simulate", broken)
+    ex.controls["m"].value = 0.7
+    assert "simulation failed" in ex.message.value and bytes(ex.image.value) == png
+
+
+@pytest.mark.parametrize("expr, latex", [
+    (sp.Symbol("theta1_dot"), r"\dot{\theta}_{1}"),
+    (sp.Symbol("phi_ddot"), r"\ddot{\phi}"),
+    (sp.Symbol("x_dddot"), r"\dddot{x}"),
+    (sp.Symbol("theta"), r"\theta"),
+    (sp.Function("theta2")(sp.Symbol("t")).diff(sp.Symbol("t")), r"\dot{\theta}_{2}"),
+])
+def test_latex_dots_the_rates(expr, latex):
+    assert viz.latex(expr) == latex
