@@ -17,6 +17,7 @@ The full equations and the linearization are checked in :mod:`.dynamics`.
 from __future__ import annotations
 
 import difflib
+import os
 import itertools
 
 import numpy as np
@@ -125,6 +126,10 @@ def verdict(kind, answer, spec, **options) -> CheckResult:
         if kind not in KINDS:
             raise AnswerError("invalid", f"unknown check {kind!r}; use one of {', '.join(KINDS)}.")
         opts = dict(_COMMON, **_OPTIONS[kind])
+        if os.environ.get("COURSE_LIB_GRADING") == "1":
+            # inside a grading kernel: the grader recomputes every verdict and its diagnosis in
+            # its own process, so the in-kernel check skips the costly diagnosis
+            opts["diagnose"] = False
         unknown = set(options) - set(opts)
         if unknown:
             name = sorted(unknown)[0]

@@ -22,6 +22,7 @@ import concurrent.futures as cf
 import hashlib
 import json
 import multiprocessing
+import multiprocessing.util
 import os
 import re
 import sys
@@ -127,6 +128,8 @@ def _init_worker(assignment_data, limits, mode, protected):
     assignment = Assignment.from_dict(assignment_data)
     factory = KernelFactory(limits, mode=mode, protected=protected,
                             warm_models=_models(assignment))
+    # a pool worker ends through multiprocessing, which runs its finalizers but not atexit
+    multiprocessing.util.Finalize(None, factory.close, exitpriority=10)
     atexit.register(factory.close)
     _WORKER.update(assignment=assignment, factory=factory, limits=limits)
     _warm(assignment)

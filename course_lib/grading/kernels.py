@@ -183,12 +183,13 @@ def sandbox_rules(protected=()) -> dict:
 class ForkServer:
     """Client of one ``_sandbox.py zygote`` process (thread-safe)."""
 
-    def __init__(self, env: dict, *, sys_path, modules=_sandbox.PRELOAD, warm_models=(),
-                 timeout=120.0):
+    def __init__(self, env: dict, *, sys_path, home: str, modules=_sandbox.PRELOAD,
+                 warm_models=(), timeout=120.0):
         self._lock = threading.Lock()
         self._replies: queue.Queue = queue.Queue()
         self.exits: dict[int, int] = {}
-        self._home = tempfile.mkdtemp(prefix="cg-zygote-")
+        self._home = home
+        os.makedirs(home, exist_ok=True)
         spec = json.dumps({"sys_path": list(sys_path), "modules": list(modules),
                            "warm_models": list(warm_models)})
         self._log = open(os.path.join(self._home, "zygote.log"), "wb")
@@ -383,6 +384,28 @@ class SandboxKernelManager(AsyncKernelManager):
         return await super()._async_pre_start_kernel(**kw)
 
 
+ROOT_PREFIX = "course-grade-"
+
+
+def _reap_stale_roots():
+    """Remove the folders of factories whose process is gone (a batch killed with SIGKILL)."""
+    base = tempfile.gettempdir()
+    try:
+        names = [n for n in os.listdir(base) if n.startswith(ROOT_PREFIX)]
+    except OSError:
+        return
+    for name in names:
+        path = os.path.join(base, name)
+        try:
+            with open(os.path.join(path, "owner")) as fh:
+                pid = int(fh.read().strip())
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except (OSError, ValueError):
+            continue
+
+
 class KernelFactory:
     """Makes confined kernels for one grader process (or one Dask worker), in fork or spawn mode.
 
@@ -411,7 +434,14 @@ class KernelFactory:
         self._lock = threading.Lock()
         self._spares: set = set()
         self._loops: list = []
-        self._mplconfig = tempfile.mkdtemp(prefix="cg-mpl-")
+        _reap_stale_roots()
+        # every folder of this factory (kernels' work folders, font cache, fork server) lives
+        # under one root, removed by close() -- or by the next factory if this process is killed
+        self.root = tempfile.mkdtemp(prefix=ROOT_PREFIX)
+        with open(os.path.join(self.root, "owner"), "w") as fh:
+            fh.write(str(os.getpid()))
+        self._mplconfig = os.path.join(self.root, "mpl")
+        os.makedirs(self._mplconfig)
         self.rules = sandbox_rules(protected)
         self.rules["read_only"].append(self._mplconfig)
         self.sys_path = [p for p in sys.path if p and p != "."]
@@ -421,7 +451,8 @@ class KernelFactory:
         if mode in ("auto", "fork"):
             try:
                 self.fork_server = ForkServer(kernel_env(self._mplconfig, self._mplconfig),
-                                              sys_path=self.sys_path, warm_models=warm_models)
+                                              sys_path=self.sys_path, warm_models=warm_models,
+                                              home=os.path.join(self.root, "zygote"))
                 self.mode = "fork"
             except (RuntimeError, OSError) as exc:
                 if mode == "fork":
@@ -497,7 +528,7 @@ class KernelFactory:
                     spare[1].provisioner.process.poll() is None:
                 return spare
             self._discard(spare)
-        workdir = tempfile.mkdtemp(prefix="cg-")
+        workdir = tempfile.mkdtemp(prefix="w-", dir=self.root)
         return workdir, self.manager(workdir, limits)
 
     async def prestart(self):
@@ -505,7 +536,7 @@ class KernelFactory:
         work on the previous submission). Used for exactly one submission."""
         if not self.prestart_kernels or getattr(self._local, "spare", None) is not None:
             return
-        workdir = tempfile.mkdtemp(prefix="cg-")
+        workdir = tempfile.mkdtemp(prefix="w-", dir=self.root)
         km = self.manager(workdir)
         try:
             await km.start_kernel(cwd=workdir)
@@ -539,4 +570,4 @@ class KernelFactory:
         if self.fork_server is not None:
             self.fork_server.close()
             self.fork_server = None
-        shutil.rmtree(self._mplconfig, ignore_errors=True)
+        shutil.rmtree(self.root, ignore_errors=True)
