@@ -46,7 +46,6 @@ from __future__ import annotations
 import ast
 import copy
 import hashlib
-import re
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path

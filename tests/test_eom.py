@@ -26,6 +26,7 @@ from sympy.physics import mechanics as me
 from sympy.physics.mechanics import dynamicsymbols
 
 import course_lib as cl
+from helpers import numeric, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.eom import EOM, EOMError, lagrange
 from course_lib.models.furuta import furuta_pendulum
 
@@ -57,30 +58,6 @@ def model_of(key):
     model = builder(**options)
     _ = model.eom.mass_matrix  # form the equations once per module
     return model
-
-
-# --- numeric helpers ----------------------------------------------------------------------------
-_LAMBDIFIED = {}
-
-
-def numeric(expr, model, *, matrix=False):
-    """``expr`` (in q, q', q'', inputs, parameters) as ``f(q, qd, qdd, r, p)``; 1-d unless matrix."""
-    names = [type(qi).__name__ for qi in model.q]
-    args = ([sp.Symbol(n) for n in names], [sp.Symbol(n + "_dot") for n in names],
-            [sp.Symbol(n + "_ddot") for n in names],
-            [sp.Symbol(type(r).__name__) for r in model.inputs], [p.symbol for p in model.parameters])
-    key = (id(model), sp.ImmutableMatrix(expr) if isinstance(expr, sp.MatrixBase) else expr)
-    if key not in _LAMBDIFIED:   # the same M and forcing are evaluated by many tests
-        _LAMBDIFIED[key] = sp.lambdify(args, cl.to_plain(expr), "numpy")
-    f = _LAMBDIFIED[key]
-    n, k = len(names), len(model.inputs)
-
-    def call(q, qd=None, qdd=None, r=None, p=None):
-        z = np.zeros(n)
-        value = np.array(f(q, z if qd is None else qd, z if qdd is None else qdd,
-                           np.zeros(k) if r is None else r, p), dtype=float)
-        return value if matrix or value.ndim == 0 else value.reshape(-1)
-    return call
 
 
 def random_inertia(rng, mass, size):

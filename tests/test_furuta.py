@@ -22,7 +22,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 from sympy.physics.mechanics import dynamicsymbols
 
-import course_lib as cl
+from helpers import numeric, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.models.furuta import ACTUATORS, furuta_pendulum
 
 pin = pytest.importorskip("pinocchio")
@@ -45,41 +45,6 @@ def model_of(key):
 
 
 # --- helpers ------------------------------------------------------------------------------------
-def trig_identity_zero(expr) -> bool:
-    """Exact zero test: trig of sums expanded, then reduction modulo sin^2 + cos^2 = 1 (decisive)."""
-    e = sp.expand_trig(cl.to_plain(sp.sympify(expr)))
-    args = sorted({f.args[0] for f in e.atoms(sp.sin, sp.cos)}, key=str)
-    assert all(isinstance(x, sp.Symbol) for x in args), f"unexpanded trig arguments: {args}"
-    s = {x: sp.Dummy() for x in args}
-    c = {x: sp.Dummy() for x in args}
-    e = e.xreplace({**{sp.sin(x): s[x] for x in args}, **{sp.cos(x): c[x] for x in args}})
-    num = sp.expand(sp.fraction(sp.together(e))[0])
-    if num == 0 or not args:
-        return num == 0
-    _, rem = sp.reduced(num, [s[x] ** 2 + c[x] ** 2 - 1 for x in args],
-                        *[v for x in args for v in (s[x], c[x])])
-    return sp.expand(rem) == 0
-
-
-_LAMBDIFIED = {}
-
-
-def numeric(expr, model, *, matrix=False):
-    """``expr`` as ``f(q, qd, qdd, r, p)``; 1-d unless ``matrix``."""
-    names = [type(qi).__name__ for qi in model.q]
-    args = ([sp.Symbol(n) for n in names], [sp.Symbol(n + "_dot") for n in names],
-            [sp.Symbol(n + "_ddot") for n in names],
-            [sp.Symbol(type(r).__name__) for r in model.inputs], [p.symbol for p in model.parameters])
-    key = (id(model), sp.ImmutableMatrix(expr) if isinstance(expr, sp.MatrixBase) else expr)
-    if key not in _LAMBDIFIED:   # the same M and forcing are evaluated by many tests
-        _LAMBDIFIED[key] = sp.lambdify(args, cl.to_plain(expr), "numpy")
-    f = _LAMBDIFIED[key]
-    k = len(model.inputs)
-
-    def call(q, qd=(0.0, 0.0), qdd=(0.0, 0.0), r=None, p=None):
-        value = np.array(f(q, qd, qdd, np.zeros(k) if r is None else r, p), dtype=float)
-        return value if matrix or value.ndim == 0 else value.reshape(-1)
-    return call
 
 
 def random_inertia(rng, mass, size):

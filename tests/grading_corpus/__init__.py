@@ -5,7 +5,6 @@ string of code, read the solutions, forge the export, try to kill the grader).
 
 Nothing here is committed as a notebook: :func:`write_corpus` writes everything into a folder.
 """
-import json
 from pathlib import Path
 
 import nbformat
