@@ -54,3 +54,12 @@ def numeric(expr, model, *, matrix=False):
                            np.zeros(k) if r is None else r, p), dtype=float)
         return value if matrix or value.ndim == 0 else value.reshape(-1)
     return call
+
+
+def random_inertia(rng, mass, size):
+    """Central inertia matrix of a random cloud of point masses: physical, all products non-zero."""
+    w = rng.uniform(0.2, 1.0, 5)
+    w *= mass / w.sum()
+    r = rng.uniform(-0.5, 0.5, (5, 3)) * size * rng.uniform(0.2, 1.0, 3)
+    r -= (w[:, None] * r).sum(0) / mass
+    return sum(wk * (rk @ rk * np.eye(3) - np.outer(rk, rk)) for wk, rk in zip(w, r))

@@ -26,7 +26,7 @@ from sympy.physics import mechanics as me
 from sympy.physics.mechanics import dynamicsymbols
 
 import course_lib as cl
-from helpers import numeric, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
+from helpers import numeric, random_inertia, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.eom import EOM, EOMError, lagrange
 from course_lib.models.furuta import furuta_pendulum
 
@@ -58,15 +58,6 @@ def model_of(key):
     model = builder(**options)
     _ = model.eom.mass_matrix  # form the equations once per module
     return model
-
-
-def random_inertia(rng, mass, size):
-    """Central inertia matrix of a random cloud of point masses: physical, all products non-zero."""
-    w = rng.uniform(0.2, 1.0, 5)
-    w *= mass / w.sum()
-    r = rng.uniform(-0.5, 0.5, (5, 3)) * size * rng.uniform(0.2, 1.0, 3)
-    r -= (w[:, None] * r).sum(0) / mass
-    return sum(wk * (rk @ rk * np.eye(3) - np.outer(rk, rk)) for wk, rk in zip(w, r))
 
 
 def random_values(model, rng) -> dict:

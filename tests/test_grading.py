@@ -213,3 +213,21 @@ def test_the_assignment_is_read_from_the_solution(corpus):
     assert a.questions[2].options == {"constant": False}
     assert a.questions[0].model == {"builder": "single_pendulum",
                                     "options": {"friction": False, "torque": False}}
+
+
+def test_the_graders_time_bound_is_not_swallowed_by_catch_alls():
+    """A check (or SymPy) that catches Exception must not turn the grader's timeout into a verdict."""
+    import time as _time
+
+    from course_lib.grading.verdict import _bounded, _Timeout
+
+    def check_with_catch_all():
+        try:
+            _time.sleep(2.0)
+        except Exception:  # noqa: BLE001 - what the checks and SymPy do
+            return "swallowed"
+        return "finished"
+
+    with pytest.raises(_Timeout):
+        with _bounded(0.2):
+            check_with_catch_all()

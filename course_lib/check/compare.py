@@ -75,8 +75,9 @@ def close(expected, e_scale, actual, a_scale, *, rtol=RTOL, atol=ATOL):
 
 
 @contextmanager
-def time_limit(seconds):
-    """Interrupt the block after ``seconds`` with :class:`BorderlineTimeout` (main thread, POSIX).
+def time_limit(seconds, exception=None):
+    """Interrupt the block after ``seconds`` with ``exception`` (default
+    :class:`BorderlineTimeout`; main thread, POSIX).
 
     Raises :class:`RuntimeError` on entry where no interval timer can be used (another thread,
     Windows); callers then skip the symbolic step. A timer already running (an outer deadline,
@@ -87,8 +88,10 @@ def time_limit(seconds):
             threading.main_thread():
         raise RuntimeError("no interval timer here")
 
+    exc_type = BorderlineTimeout if exception is None else exception
+
     def handler(signum, frame):
-        raise BorderlineTimeout()
+        raise exc_type()
     start = time.monotonic()
     old_handler = signal.signal(signal.SIGALRM, handler)
     old_delay, _ = signal.setitimer(signal.ITIMER_REAL, seconds)

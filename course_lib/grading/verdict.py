@@ -14,10 +14,8 @@ removed from whatever the check wrote, so feedback never reveals a hidden answer
 from __future__ import annotations
 
 import difflib
-import signal
-import threading
 import time
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import asdict, dataclass, field
 
 from . import wire
@@ -56,27 +54,24 @@ class QuestionVerdict:
         return asdict(self)
 
 
-class _Timeout(Exception):
-    pass
+class _Timeout(BaseException):
+    """The grader's bound on one verdict; a BaseException so that no catch-all inside the checks
+    (or SymPy) can turn it into an ordinary failure."""
 
 
 @contextmanager
 def _bounded(seconds):
-    """Raise :class:`_Timeout` in the block after ``seconds`` (main thread only; else no bound)."""
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal,
-                                                                                 "setitimer"):
-        yield
-        return
+    """Raise :class:`_Timeout` in the block after ``seconds`` (main thread only; else no bound).
 
-    def handler(signum, frame):
-        raise _Timeout()
-    old = signal.signal(signal.SIGALRM, handler)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
+    The timer is the checks' own ``time_limit``, which also keeps any outer deadline.
+    """
+    from course_lib.check.compare import time_limit
+    with ExitStack() as stack:
+        try:
+            stack.enter_context(time_limit(seconds, exception=_Timeout))
+        except RuntimeError:      # no interval timer here (worker thread, Windows): no bound
+            pass
         yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old)
 
 
 def _foreign(value, depth=0):

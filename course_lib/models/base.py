@@ -17,7 +17,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import sympy as sp
 
-__all__ = ["Parameter", "Link", "Model", "UnknownParameterError"]
+__all__ = ["Parameter", "Link", "Model", "UnknownParameterError", "newtonian_system"]
 
 
 class UnknownParameterError(KeyError):
@@ -74,6 +74,19 @@ class Link:
     inertia: Any = None
     com: Any = None
     length: Any = None
+
+
+def newtonian_system():
+    """An empty ``System`` on a fixed ground body (inertial frame ``N``, fixed origin ``O``).
+
+    Returns ``(system, ground)``; every family starts its mechanism from here.
+    """
+    from sympy.physics import mechanics as me
+    N = me.ReferenceFrame("N")
+    O = me.Point("O")
+    O.set_vel(N, 0)
+    ground = me.RigidBody("ground", O, N, sp.S.Zero, (me.inertia(N, 0, 0, 0), O))
+    return me.System.from_newtonian(ground), ground
 
 
 def _suggest(name: str, names) -> str:

@@ -58,7 +58,7 @@ from __future__ import annotations
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from .base import Link, Model, Parameter
+from .base import Link, Model, Parameter, newtonian_system
 
 __all__ = ["ACTUATORS", "furuta_pendulum"]
 
@@ -151,11 +151,8 @@ def furuta_pendulum(*, actuator: str | None = "motor", friction: bool = True,
         raise ValueError(f"gear=True needs actuator='motor' (a gearbox sits between the motor "
                          f"and the arm), got actuator={actuator!r}.")
 
-    N = me.ReferenceFrame("N")
-    O = me.Point("O")
-    O.set_vel(N, 0)
-    ground = me.RigidBody("ground", O, N, sp.S.Zero, (me.inertia(N, 0, 0, 0), O))
-    system = me.System.from_newtonian(ground)
+    system, ground = newtonian_system()
+    N, O = ground.frame, ground.masscenter
     g = sp.Symbol("g")
 
     arm_len, arm_m, pend_len, pend_m = 0.085, 0.095, 0.129, 0.024

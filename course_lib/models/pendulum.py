@@ -24,7 +24,7 @@ import operator
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from .base import Link, Model, Parameter
+from .base import Link, Model, Parameter, newtonian_system
 
 __all__ = ["single_pendulum", "double_pendulum", "pendulum_chain"]
 
@@ -50,11 +50,8 @@ def _planar_chain(n, *, angles, friction, torque, single):
     _check_options(n, angles)
     n = operator.index(n)
     sfx = (lambda i: "") if single else (lambda i: str(i))
-    N = me.ReferenceFrame("N")
-    O = me.Point("O")
-    O.set_vel(N, 0)
-    ground = me.RigidBody("ground", O, N, sp.S.Zero, (me.inertia(N, 0, 0, 0), O))
-    system = me.System.from_newtonian(ground)
+    system, ground = newtonian_system()
+    N, O = ground.frame, ground.masscenter
 
     g = sp.Symbol("g")
     params = []
