@@ -2,7 +2,8 @@
 """The course's two set-up commands, needing nothing but Python 3.11+.
 
     python3 tasks.py lab             install into .venv and open the course in JupyterLab
-    python3 tasks.py test            install into .venv (with the test extras) and run every test
+    python3 tasks.py test            install into .venv (with the test extras) and run every test,
+                                     as three pytest processes sharing the cores (see STREAMS)
     python3 tasks.py test --quick    only the tests that start no kernel and no browser (no
                                      notebook), on two processes: a couple of minutes
     python3 tasks.py lint            ruff (pyflakes, bugbear, complexity; see pyproject.toml)
@@ -38,6 +39,26 @@ QUICK_MARKERS = "not slow and not kernel and not browser"
 QUICK_ARGS = ["tests", "course_lib", "-m", QUICK_MARKERS, "-n",
               str(min(2, os.cpu_count() or 1)), "--ignore-glob=tests/*.ipynb",
               "--ignore-glob=course_lib/*.ipynb"]
+_NBVAL = ["--nbval", "--nbval-current-env", "--nbval-sanitize-with", "tests/nbval_sanitize.cfg"]
+_IGNORE = ["--ignore-glob=tests/*.ipynb", "--ignore-glob=course_lib/*.ipynb"]
+# `test` without extra arguments: the same items as PYTEST_ARGS, split into streams that run at
+# the same time, each in its own pytest process (tests/test_tiers.py checks that together they
+# select every item of PYTEST_ARGS exactly once). A kernel spends most of its time in one
+# single-threaded process (SymPy), so two streams of notebooks keep two cores busy where one
+# pytest would keep one; the unit tests spread over two pytest-xdist workers meanwhile. The
+# grading stream holds the solution notebooks together with the tests that read nbval's check
+# records of them (tests/test_exercises.py, see conftest.py) and the grading tests; nbval cannot
+# run under pytest-xdist, hence processes rather than workers for the notebooks.
+_GRADING = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "tests").glob("test_grading*.py"))
+STREAMS = {
+    "unit": ["tests", "course_lib", "-m", "not kernel and not browser", "-n",
+             str(min(2, os.cpu_count() or 1)), *_IGNORE],
+    "grading": ["solutions", "tests/test_exercises.py", *_GRADING, *_NBVAL, "-m", "kernel",
+                *_IGNORE],
+    "notebooks": ["tests", "tutorials", *_NBVAL, "-m", "kernel or browser",
+                  "--ignore=tests/test_exercises.py", *(f"--ignore={g}" for g in _GRADING),
+                  *_IGNORE],
+}
 
 
 def _run(cmd, **kw):
@@ -91,11 +112,51 @@ def lab(args) -> int:
 def test(args) -> int:
     ensure_env("test,browser")
     env = dict(os.environ, PYDEVD_DISABLE_FILE_VALIDATION="1")
-    selection = PYTEST_ARGS
     if "--quick" in args:
         args = [a for a in args if a != "--quick"]
-        selection = QUICK_ARGS
-    return _run([PY, "-m", "pytest", *selection, *args], env=env).returncode
+        return _run([PY, "-m", "pytest", *QUICK_ARGS, *args], env=env).returncode
+    if args:        # a selection of the user's (-k, a file): one pytest over the whole suite
+        return _run([PY, "-m", "pytest", *PYTEST_ARGS, *args], env=env).returncode
+    return run_streams(env)
+
+
+def run_streams(env) -> int:
+    """Run the STREAMS at the same time; print each one's output when it ends; 0 if all pass.
+
+    Each stream writes to its own log file (``.test-logs/<name>.log``, kept for reading); a
+    line every minute says which are still running, so that a long run is never silent.
+    """
+    import time
+
+    logs = ROOT / ".test-logs"
+    logs.mkdir(exist_ok=True)
+    running, results, start = {}, {}, time.monotonic()
+    for name, selection in STREAMS.items():
+        cmd = [str(PY), "-m", "pytest", *selection, "-p", "no:cacheprovider"]
+        print(f"+ [{name}] {' '.join(cmd[1:])}  > .test-logs/{name}.log", flush=True)
+        fh = open(logs / f"{name}.log", "w", encoding="utf-8")
+        running[name] = (subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=fh,
+                                          stderr=subprocess.STDOUT), fh)
+    last_beat = time.monotonic()
+    while running:
+        time.sleep(1.0)
+        for name in [n for n, (proc, _) in running.items() if proc.poll() is not None]:
+            proc, fh = running.pop(name)
+            fh.close()
+            results[name] = (proc.returncode, time.monotonic() - start)
+            print(f"\n===== stream {name}: exit {proc.returncode} after "
+                  f"{results[name][1]:.0f} s =====", flush=True)
+            print((logs / f"{name}.log").read_text(encoding="utf-8", errors="replace"), flush=True)
+        if running and time.monotonic() - last_beat > 60:
+            last_beat = time.monotonic()
+            print(f"... {time.monotonic() - start:.0f} s, still running: "
+                  f"{', '.join(running)}", flush=True)
+    print("\nstreams of the full run:", flush=True)
+    for name, (code, took) in results.items():
+        tail = [ln for ln in (logs / f"{name}.log").read_text(encoding="utf-8", errors="replace")
+                .splitlines() if ln.strip()][-1:]
+        print(f"  {name:10s} exit {code}  {took:6.0f} s  {tail[0] if tail else ''}", flush=True)
+    return max((code for code, _ in results.values()), default=0)
 
 
 def lint(args) -> int:

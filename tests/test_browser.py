@@ -1,4 +1,4 @@
-"""Stages 00-02 in a real JupyterLab, in headless Chromium: run all, nothing errors but the tagged
+"""Every stage's tutorial in a real JupyterLab, in headless Chromium: run all, nothing errors but the tagged
 cells, the LaTeX is typeset by MathJax, a slider re-draws its figure.
 
 Needs Debian's Chromium and Playwright (no browser download: ``executable_path``)::
@@ -49,7 +49,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:Session-scoped fixtures defined 
 
 IDLE = "Python 3 (ipykernel) | Idle"
 ERR = '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]'
-STAGES = ["00_getting_started", "01_single_pendulum", "02_double_pendulum"]
+STAGES = sorted(p.stem for p in (ROOT / "tutorials").glob("*.ipynb"))
 
 
 @pytest.fixture(scope="session")
@@ -158,6 +158,12 @@ def expected_errors(stem):
     return names
 
 
+def stored_outputs(stem):
+    """The committed tutorial's stored outputs as one text (what it shows: plots, widgets)."""
+    nb = nbs.read_notebook(ROOT / "tutorials" / f"{stem}.ipynb")
+    return "\n".join(str(o) for c in nb.cells for o in c.get("outputs", []))
+
+
 @pytest.mark.parametrize("stem", STAGES)
 def test_stage_runs_in_jupyterlab(stem, run_all, page):
     nb = run_all(f"tutorials/{stem}.ipynb")
@@ -175,10 +181,14 @@ def test_stage_runs_in_jupyterlab(stem, run_all, page):
 
     expect(nb.locator(".jp-RenderedLatex mjx-container").first).to_be_visible()     # SymPy output
     expect(nb.locator(".jp-RenderedMarkdown mjx-container").first).to_be_visible()  # equations in text
+    stored = stored_outputs(stem)
     if stem != "00_getting_started":
+        assert "image/png" in stored, f"tutorials/{stem}.ipynb shows no plot"
         expect(nb.locator(".jp-RenderedImage img").first).to_be_visible()            # plots
+    if 'class="animation"' in stored:
         expect(nb.locator(".jp-RenderedHTMLCommon .animation img").first).to_be_visible()
-
+    if "application/vnd.jupyter.widget-view+json" not in stored:
+        return          # a stage without a widget: nothing to move
     # a slider re-simulates and redraws: the widget's image changes
     slider = nb.locator(".widget-slider").first
     image = nb.locator(".widget-image").first

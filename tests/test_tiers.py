@@ -65,3 +65,27 @@ def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
     done = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 1, done.stdout[-2000:]
     assert "not in the kernel tier" in done.stdout and "KERNEL_FILES" in done.stdout
+
+
+def test_the_streams_of_the_full_run_select_every_item_exactly_once():
+    """`tasks.py test` runs STREAMS side by side: together they are PYTEST_ARGS, no item twice."""
+    def listed(selection):
+        cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+               *selection]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+        return [ln for ln in done.stdout.splitlines() if "::" in ln]
+
+    everything = listed(tasks.PYTEST_ARGS)
+    streams = {name: listed(sel) for name, sel in tasks.STREAMS.items()}
+    assert all(streams.values()), {n: len(v) for n, v in streams.items()}
+    joined = [n for items in streams.values() for n in items]
+    twice = sorted({n for n in joined if joined.count(n) > 1})
+    assert not twice, f"in two streams: {twice[:5]}"
+    assert sorted(joined) == sorted(everything), (
+        f"missing: {sorted(set(everything) - set(joined))[:5]}, "
+        f"extra: {sorted(set(joined) - set(everything))[:5]}")
+    solutions = streams["grading"]
+    assert any(n.startswith("solutions/") for n in solutions)
+    assert any("test_solution_scores_full_marks" in n for n in solutions), \
+        "the readers of nbval's records run in the same process as the solutions"
