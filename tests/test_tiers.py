@@ -26,6 +26,11 @@ def collected(*marker_args):
 
 
 @pytest.fixture(scope="module")
+def everything():
+    return collected()
+
+
+@pytest.fixture(scope="module")
 def quick():
     return collected("-m", tasks.QUICK_MARKERS)
 
@@ -41,12 +46,12 @@ def test_quick_tier_has_no_notebook_kernel_or_browser_test(quick):
         "a test that only reads notebooks is quick"
 
 
-def test_every_notebook_cell_is_a_kernel_test():
+def test_every_notebook_cell_is_a_kernel_test(everything):
     def cells(nodes):
         return [n for n in nodes if n.startswith(("tutorials/", "solutions/"))]
-    everything, kernel = cells(collected()), cells(collected("-m", "kernel"))
-    assert {n.split("/")[0] for n in everything} == {"tutorials", "solutions"}
-    assert kernel == everything
+    notebooks, kernel = cells(everything), cells(collected("-m", "kernel"))
+    assert {n.split("/")[0] for n in notebooks} == {"tutorials", "solutions"}
+    assert kernel == notebooks
 
 
 def test_quick_arguments_run_in_parallel_without_notebooks():
@@ -67,7 +72,7 @@ def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
     assert "not in the kernel tier" in done.stdout and "KERNEL_FILES" in done.stdout
 
 
-def test_the_streams_of_the_full_run_select_every_item_exactly_once():
+def test_the_streams_of_the_full_run_select_every_item_exactly_once(everything):
     """`tasks.py test` runs STREAMS side by side: together they are PYTEST_ARGS, no item twice."""
     def listed(selection):
         cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
@@ -76,7 +81,6 @@ def test_the_streams_of_the_full_run_select_every_item_exactly_once():
         assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
         return [ln for ln in done.stdout.splitlines() if "::" in ln]
 
-    everything = listed(tasks.PYTEST_ARGS)
     streams = {name: listed(sel) for name, sel in tasks.STREAMS.items()}
     assert all(streams.values()), {n: len(v) for n, v in streams.items()}
     joined = [n for items in streams.values() for n in items]
