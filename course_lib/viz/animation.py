@@ -100,14 +100,7 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
     >>> "<img" in html.data or "animation" in html.data
     True
     """
-    runs = list(results) if isinstance(results, (list, tuple)) else [results]
-    if not runs:
-        raise ValueError("give at least one simulation result to animate.")
-    if not 2 <= frames <= MAX_FRAMES:
-        raise ValueError(f"frames must be between 2 and {MAX_FRAMES} (notebooks store every "
-                         f"frame), got {frames}.")
-    if labels is not None and len(labels) != len(runs):
-        raise ValueError(f"{len(runs)} results but {len(labels)} labels.")
+    runs = _runs(results, frames, labels)
     if p is None:
         p = [getattr(r, "p", None) for r in runs]
     ps = _param_vectors(model, p, len(runs))
@@ -115,26 +108,9 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
     if trace is not None and trace not in d.names:
         raise ValueError(f"no point {trace!r} to trace; the points are {d.names}.")
 
-    t0 = max(float(r.t[0]) for r in runs)
-    t1 = min(float(r.t[-1]) for r in runs)
-    if t_span is not None:
-        t0, t1 = max(t0, float(t_span[0])), min(t1, float(t_span[1]))
-    if not t1 > t0:
-        raise ValueError("the results share no time interval to animate"
-                         + (f" within t_span = {tuple(t_span)}." if t_span is not None else "."))
-    times = np.linspace(t0, t1, frames)
-    # results store q as (samples, coordinates); the drawing wants (coordinates, frames)
-    qs = [np.array([np.interp(times, r.t, qi) for qi in np.asarray(r.q).reshape(len(r.t), -1).T])
-          for r in runs]
-    # the trace: every sample of each run in the interval, and at least TRACE_SAMPLES instants
-    dense = np.union1d(np.linspace(t0, t1, TRACE_SAMPLES), times)
-    for r in runs:
-        rt = np.asarray(r.t, dtype=float)
-        dense = np.union1d(dense, rt[(rt >= t0) & (rt <= t1)])
-    upto = np.searchsorted(dense, times, side="right")      # trace samples shown at each frame
-    pos = [d.positions(np.array([np.interp(dense, r.t, qi) for qi in
-                                 np.asarray(r.q).reshape(len(r.t), -1).T]), pi)
-           for r, pi in zip(runs, ps, strict=True)] if trace is not None else []
+    times, qs, dense_qs, upto = _timeline(runs, frames, t_span)
+    pos = [d.positions(dq, pi) for dq, pi in zip(dense_qs, ps, strict=True)] \
+        if trace is not None else []
     reach = max(d.extent(pi) for pi in ps)
 
     fig = Figure(figsize=(size, size), dpi=dpi)
@@ -167,8 +143,53 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
         clock.set_text(f"t = {times[i]:.2f} s")
         return [*lines, *traces, clock]
 
-    interval = 1000.0 * (t1 - t0) / (frames - 1) / speed
-    anim = FuncAnimation(fig, frame, frames=frames, interval=interval, blit=False)
+    return _player(fig, frame, times, speed=speed, as_html=as_html)
+
+
+def _runs(results, frames, labels):
+    """The runs to animate as a list, after checking the number of frames and of labels."""
+    runs = list(results) if isinstance(results, (list, tuple)) else [results]
+    if not runs:
+        raise ValueError("give at least one simulation result to animate.")
+    if not 2 <= frames <= MAX_FRAMES:
+        raise ValueError(f"frames must be between 2 and {MAX_FRAMES} (notebooks store every "
+                         f"frame), got {frames}.")
+    if labels is not None and len(labels) != len(runs):
+        raise ValueError(f"{len(runs)} results but {len(labels)} labels.")
+    return runs
+
+
+def _timeline(runs, frames, t_span):
+    """The instants of the frames and of the traces, and the coordinates of every run at them.
+
+    Returns ``times`` (the frames), ``qs`` (per run, coordinates x frames), ``dense_qs`` (per
+    run, coordinates x trace instants: every sample of the run in the interval and at least
+    :data:`TRACE_SAMPLES` instants) and ``upto`` (how many trace instants each frame shows).
+    """
+    t0 = max(float(r.t[0]) for r in runs)
+    t1 = min(float(r.t[-1]) for r in runs)
+    if t_span is not None:
+        t0, t1 = max(t0, float(t_span[0])), min(t1, float(t_span[1]))
+    if not t1 > t0:
+        raise ValueError("the results share no time interval to animate"
+                         + (f" within t_span = {tuple(t_span)}." if t_span is not None else "."))
+    times = np.linspace(t0, t1, frames)
+    dense = np.union1d(np.linspace(t0, t1, TRACE_SAMPLES), times)
+    for r in runs:
+        rt = np.asarray(r.t, dtype=float)
+        dense = np.union1d(dense, rt[(rt >= t0) & (rt <= t1)])
+
+    def at(r, ts):
+        # results store q as (samples, coordinates); drawings want (coordinates, instants)
+        return np.array([np.interp(ts, r.t, qi) for qi in np.asarray(r.q).reshape(len(r.t), -1).T])
+    upto = np.searchsorted(dense, times, side="right")
+    return times, [at(r, times) for r in runs], [at(r, dense) for r in runs], upto
+
+
+def _player(fig, frame, times, *, speed, as_html):
+    """The animation of ``frame`` at ``times``: the FuncAnimation, or its offline HTML player."""
+    interval = 1000.0 * (times[-1] - times[0]) / (len(times) - 1) / speed
+    anim = FuncAnimation(fig, frame, frames=len(times), interval=interval, blit=False)
     if not as_html:
         return anim
     from IPython.display import HTML

@@ -31,6 +31,16 @@ _CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 
 
+def _segments(names, segments):
+    """The links to draw: the given point pairs (checked), default consecutive points."""
+    segments = list(segments) if segments is not None else list(zip(names[:-1], names[1:], strict=True))
+    unknown = {n for s in segments for n in s} - set(names)
+    if unknown:
+        raise ValueError(f"segments name unknown points {sorted(unknown)}; the points are "
+                         f"{names}.")
+    return segments
+
+
 class Drawing:
     """The points of a planar model as numbers, and the mechanism drawn from them.
 
@@ -76,11 +86,7 @@ class Drawing:
         self.model = model
         self.plane = plane
         self.names = list(points)
-        self.segments = list(segments) if segments is not None else list(zip(self.names[:-1], self.names[1:], strict=True))
-        unknown = {n for s in self.segments for n in s} - set(self.names)
-        if unknown:
-            raise ValueError(f"segments name unknown points {sorted(unknown)}; the points are "
-                             f"{self.names}.")
+        self.segments = _segments(self.names, segments)
         q = [to_plain(qi) for qi in model.q]
         p = [par.symbol for par in model.parameters]
         exprs = [to_plain(sp.sympify(points[name][k])) for name in self.names for k in axes]
