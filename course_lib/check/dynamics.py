@@ -269,7 +269,7 @@ def _make_linear_mutations(ref, equilibrium):
                             f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
                             f"{', '.join(ref.rates)}).", "linear", kinds=kinds,
                             linear="interleaved"))
-    here = ", ".join(f"{q} = {v:.4g}" for q, v in zip(ref.q, equilibrium, strict=False))
+    here = ", ".join(f"{q} = {_angle_text(v)}" for q, v in zip(ref.q, equilibrium, strict=False))
     for r in range(1, len(ref.angles) + 1):
         for subset in itertools.combinations(ref.angles, r):
             shifted = [v + (np.pi if q in subset else 0.0) for q, v in zip(ref.q, equilibrium, strict=False)]

@@ -463,6 +463,13 @@ KINDS = {
         options={"rtol": RTOL, "atol": ATOL, "symbols": [], "domain": {}, "confirm": "auto",
                  "timeout": 1.0}),
 }
+# spatial (stage 05)
+from .poles import DOC as _POLES_DOC, judge_poles  # noqa: E402
+KINDS["poles"] = Kind(
+    "poles", "poles", judge_poles, prefix="pole",
+    options={"equilibrium": None, "inputs0": None, "parameters": None, "rtol": 1e-4},
+    doc=_POLES_DOC)
+# end spatial (stage 05)
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 

@@ -47,8 +47,14 @@ from dataclasses import replace
 
 from .base import KINDS, Mutation, _angles, _subs, _Words, combine
 from .chain import _all_links, _angle_convention, _gravity_mutations, _inertia_mutations
-from .core import (_coriolis_mutations, _energy_mutations, _order_mutations,
-                   _sign_and_load_mutations, _trig_mutations)
+from .core import (
+    _coriolis_mutations,
+    _energy_mutations,
+    _order_mutations,
+    _sign_and_load_mutations,
+    _trig_mutations,
+)
+from .spatial import spatial_mutations
 
 __all__ = ["Mutation", "catalogue", "combine", "providers", "KINDS", "PROVIDERS"]
 
@@ -68,7 +74,8 @@ PROVIDERS = {
                      "angles_absolute", "angles_relative", "coupling_half", "coupling_sign",
                      "reaction_torque_missing")},
     "spatial": {"about": "bodies turning about more than one axis (full inertia tensors)",
-                "families": ("products_of_inertia_missing",)},
+                "families": ("products_of_inertia_missing", "inertia_scalar",
+                             "inertia_axes_swapped", "sin2_cos2_swapped", "back_emf_missing")},
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
                     "families": ()},
     "parallel_platform": {"about": "a platform carried by several legs", "families": ()},
@@ -129,6 +136,9 @@ def catalogue(model) -> tuple:
     inertia = _inertia_mutations(W, links)
     out += _all_links(inertia, links, W)
     out += inertia
+    active = set(providers(model))
+    if "spatial" in active:
+        out += spatial_mutations(W, model)
     out += _gravity_mutations(W, links, model.gravity)
     out += _angle_convention(model, W)
     out += _coriolis_mutations(W)
@@ -136,7 +146,6 @@ def catalogue(model) -> tuple:
     out += _sign_and_load_mutations(W, model.eom, model)
     out += _trig_mutations(W, angles)
     out += _order_mutations(W)
-    active = set(providers(model))
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)

@@ -12,6 +12,7 @@ import sympy as sp
 
 from .base import _GRAVITY, _KINETIC, KINDS, Mutation, _square, _symbols
 
+
 def _inertia_mutations(W, links):
     out = []
     multi = not W.single
@@ -39,21 +40,6 @@ def _inertia_mutations(W, links):
                 f"{W.Link(i)} is a compound body: besides its mass {m} it has {has} appear"
                 f"{'s' if I is not None else ''} in {W.entries_with(inertia)}.",
                 "inertia", subs={s: 0 for s in inertia}, combinable=W.single))
-            if tensor and isinstance(link.inertia, sp.MatrixBase):
-                J = link.inertia
-                products = sorted({s for r in range(J.rows) for c in range(J.cols) if r != c
-                                   for s in sp.sympify(J[r, c]).free_symbols
-                                   if W.in_mass_matrix(s)}, key=lambda s: s.name)
-                if products:
-                    names = ", ".join(s.name for s in products)
-                    out.append(Mutation(
-                        f"products_of_inertia_missing[{i}]",
-                        f"the products of inertia of {W.link(i)} ({names}) are missing",
-                        f"The inertia tensor of {W.link(i)} is full: unless the link's frame is "
-                        f"along its principal axes, its off-diagonal entries {names} couple the "
-                        "rotations about different axes (gyroscopic terms) and appear in "
-                        f"{W.entries_with(products)}.", "inertia",
-                        subs={s: 0 for s in products}))
             # a link whose coordinate has a speed of its own (not a dependent coordinate of a
             # closed loop, where the reduced M has no row for it)
             if I is not None and k is not None and k < len(W.rate) and w and w != W.rate[k]:

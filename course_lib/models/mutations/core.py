@@ -9,6 +9,7 @@ import sympy as sp
 
 from .base import _DYNAMIC, KINDS, Mutation, _name
 
+
 def _trig_mutations(W, angles):
     out = []
     quarter = sp.pi / 2
