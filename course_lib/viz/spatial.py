@@ -168,6 +168,9 @@ def _axes(fig, reach, *, elev, azim, rect):
     ax.set_ylabel("y (m)", fontsize=8, labelpad=-6)
     ax.set_zlabel("z (m)", fontsize=8, labelpad=-6)
     ax.tick_params(labelsize=6, pad=-2)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):   # white panes, light grid: light frames
+        axis.set_pane_color((1.0, 1.0, 1.0, 0.0))
+        axis._axinfo["grid"].update(color=(0.85, 0.85, 0.85, 1.0), linewidth=0.5)
     return ax
 
 
