@@ -61,7 +61,7 @@ def test_the_solution_scores_full_marks(graded):
     assert rec["score"] == assignment.max_points
     ids = {q.id for q in assignment.questions}
     assert {"T", "V", "M", "kane", "AB_up", "poles_zero", "poles_up", "poles_centred",
-            "kane_M"} <= ids
+            "kane_M", "AB_down"} <= ids
     assert any(q.hidden for q in assignment.questions)
 
 
