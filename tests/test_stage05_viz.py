@@ -48,6 +48,7 @@ def test_animation_is_offline_html_with_one_frame_each_and_a_smooth_trace(model)
     html = cl.viz.animate3d(model, [run_of(t, 0.3), run_of(t, 0.5)], labels=["a", "b"],
                             frames=6).data
     assert html.count("data:image/png") == 6
+    assert len(html) < 6 * 40_000, "frames of a stored 3-D animation must stay small"
     assert "font-awesome" not in html and "http" not in html.split("<script")[0]
     anim = cl.viz.animate3d(model, run_of(t, 0.3), frames=3, as_html=False)
     anim._init_draw()
