@@ -463,6 +463,22 @@ KINDS = {
         options={"rtol": RTOL, "atol": ATOL, "symbols": [], "domain": {}, "confirm": "auto",
                  "timeout": 1.0}),
 }
+# parallel platforms (stage 04)
+from . import platform as _platform  # noqa: E402 - the stage's judges, registered in this block
+KINDS.update({
+    "leg_inverse_kinematics": Kind(
+        "leg_inverse_kinematics", "inverse kinematics", _platform.judge_leg_ik,
+        options=_platform.OPTIONS["leg_inverse_kinematics"],
+        doc=_platform.DOCS["leg_inverse_kinematics"]),
+    "platform_jacobian": Kind(
+        "platform_jacobian", "Jacobian", _platform.judge_jacobian, prefix="J",
+        options=_platform.OPTIONS["platform_jacobian"], doc=_platform.DOCS["platform_jacobian"]),
+    "platform_mass_matrix": Kind(
+        "platform_mass_matrix", "reduced mass matrix", _platform.judge_mass_matrix, prefix="M",
+        options=_platform.OPTIONS["platform_mass_matrix"],
+        doc=_platform.DOCS["platform_mass_matrix"]),
+})
+# end parallel platforms (stage 04)
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 

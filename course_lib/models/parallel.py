@@ -44,7 +44,7 @@ from sympy.physics import mechanics as me
 from ..kinematics import parallel as _kin
 from .base import Coordinate, Link, Model, Parameter, newtonian_system
 
-__all__ = ["three_rrr", "three_prr", "three_rpr", "geometry", "state"]
+__all__ = ["three_rrr", "three_prr", "three_rpr", "geometry", "state", "leg_speeds"]
 
 # Default inertial data: aluminium bars of 0.2 m (about 0.15 kg, a hub at the joint end) and a
 # 5 mm aluminium triangle of radius 0.1 m for the platform.
@@ -400,10 +400,33 @@ def state(model, pose, twist=(0.0, 0.0, 0.0), *, mode=(1, 1, 1), p=None) -> np.n
     e = pts["B"] - pts["C"]
     psi = np.arctan2(e[:, 1], e[:, 0])
     qdot = _kin.jacobians(g, pose, q).inverse @ twist
+    return np.concatenate([q, psi, pose, leg_speeds(g, pose, q, twist, qdot)])
+
+
+def leg_speeds(g, pose, q, twist, qdot) -> np.ndarray:
+    """All nine rates ``u = [q', psi', x']`` (9,) for a platform twist and actuated rates.
+
+    The passive rates ``psi_i'`` follow from the velocity of the platform joint relative to the
+    leg's middle joint, normal to the leg's last link. ``qdot`` is normally ``B^-1 A x'``; the
+    checks pass other values to build the velocity map of a mistake.
+
+    Examples
+    --------
+    >>> g = geometry(three_rrr())
+    >>> pose, twist = np.array([0.01, 0.0, 0.1]), np.array([0.0, 0.02, 0.0])
+    >>> q = _kin.inverse_kinematics(g, pose)
+    >>> u = leg_speeds(g, pose, q, twist, _kin.jacobians(g, pose, q).inverse @ twist)
+    >>> bool(np.allclose(u, state(three_rrr(), pose, twist)[9:]))
+    True
+    """
+    pose, twist, qdot = (np.asarray(v, dtype=float) for v in (pose, twist, qdot))
+    pts = _kin.leg_points(g, pose, q)
+    e = pts["B"] - pts["C"]
+    psi = np.arctan2(e[:, 1], e[:, 0])
     Rb = pts["B"] - pose[:2]
     vB = twist[:2] + twist[2] * np.column_stack([-Rb[:, 1], Rb[:, 0]])
     dC, _ = g.circle_rates(q)
     vC = dC * qdot[:, None]
     normal = np.column_stack([-np.sin(psi), np.cos(psi)])
     psidot = np.sum((vB - vC) * normal, 1) / np.hypot(e[:, 0], e[:, 1])
-    return np.concatenate([q, psi, pose, qdot, psidot, twist])
+    return np.concatenate([qdot, psidot, twist])

@@ -1,0 +1,301 @@
+"""The stage-04 checks (course_lib/check/platform.py) and the platform provider's mistakes.
+
+Every student answer here is derived in the test itself, by hand, the way a student would
+(the loop closure of one leg, the law of cosines, differentiation of the closures), with each
+mistake made in the derivation; the references are the library's numeric kinematics. The
+reduced mass matrix is checked against the kinetic energy of every body of the model.
+"""
+import numpy as np
+import pytest
+import sympy as sp
+import sympy.physics.mechanics as me
+
+import course_lib as cl
+from course_lib.check import verdict
+from course_lib.check.platform import mass_matrix_reference
+from course_lib.check.reference import reference
+from course_lib.models import parallel
+from course_lib.models.mutations import PROVIDERS, _provider_of
+from course_lib.models.mutations.parallel_platform import platform_mutations
+
+x, y, phi = sp.symbols("x y phi")
+L1, L2 = sp.symbols("L1 L2")
+TH = sp.symbols("theta1:4")
+PSI = sp.symbols("psi1:4")
+A_PTS = [sp.symbols(f"xA{i} yA{i}") for i in (1, 2, 3)]
+B_PTS = [sp.symbols(f"xb{i} yb{i}") for i in (1, 2, 3)]
+ROT = sp.Matrix([[sp.cos(phi), -sp.sin(phi)], [sp.sin(phi), sp.cos(phi)]])
+POSE = [0.02, 0.01, 0.2]
+
+
+@pytest.fixture(scope="module")
+def rrr():
+    return cl.models.three_rrr()
+
+
+@pytest.fixture(scope="module")
+def prr():
+    return cl.models.three_prr()
+
+
+def platform_joint(i, *, rotated=True):
+    b = sp.Matrix(B_PTS[i])
+    return sp.Matrix([x, y]) + (ROT * b if rotated else b)
+
+
+def leg_angle(i=0, *, mode=1, rotated=True, lengths=(L1, L2), direction=sp.atan2):
+    """theta_i by hand: the direction of A_i -> B_i plus or minus the angle of the triangle."""
+    d = platform_joint(i, rotated=rotated) - sp.Matrix(A_PTS[i])
+    dist2 = d.dot(d)
+    l1, l2 = lengths
+    beta = sp.acos((l1**2 + dist2 - l2**2) / (2 * l1 * sp.sqrt(dist2)))
+    heading = direction(d[1], d[0]) if direction is sp.atan2 else sp.atan(d[1] / d[0])
+    return heading + mode * beta
+
+
+def leg_angle_acos_form(i=0):
+    """The same angle from the elbow's position: C = A + L1 (cos, sin), |B - C| = L2 solved as
+    a cos(theta) + b sin(theta) = c, i.e. theta = atan2(b, a) + acos(c / sqrt(a^2 + b^2))."""
+    d = platform_joint(i) - sp.Matrix(A_PTS[i])
+    a, b = 2 * L1 * d[0], 2 * L1 * d[1]
+    c = d.dot(d) + L1**2 - L2**2
+    return sp.atan2(b, a) + sp.acos(c / sp.sqrt(a**2 + b**2))
+
+
+def check_ik(answer, model, **kw):
+    return cl.check.leg_inverse_kinematics(answer, model, **kw)
+
+
+# --- inverse kinematics of one leg -------------------------------------------------------------
+@pytest.mark.parametrize("leg", [1, 2, 3])
+@pytest.mark.parametrize("mode", [1, -1])
+def test_leg_ik_right_answer_passes_each_leg_and_mode(rrr, leg, mode):
+    assert check_ik(leg_angle(leg - 1, mode=mode), rrr, leg=leg, mode=mode).status == "pass"
+
+
+def test_leg_ik_accepts_other_forms_and_whole_turns(rrr):
+    assert check_ik(leg_angle_acos_form(), rrr).status == "pass"
+    r = check_ik(leg_angle() - 4 * sp.pi, rrr)
+    assert r.status == "pass" and "modulo 2 pi" in r.message
+    assert check_ik(sp.Eq(sp.Symbol("theta1"), leg_angle()), rrr).status == "pass"
+    assert check_ik(sp.Matrix([leg_angle()]), rrr).status == "pass"
+
+
+@pytest.mark.parametrize("answer, key, words", [
+    (lambda: leg_angle(mode=-1), "working_mode", "other working mode"),
+    (lambda: leg_angle(rotated=False), "offset_unrotated", "without the platform's rotation"),
+    (lambda: leg_angle(rotated=False, mode=-1), "offset_unrotated+working_mode",
+     "and the other working mode"),
+    (lambda: leg_angle() - sp.pi / 2, "angle_from_y_axis", "from the base y-axis"),
+    (lambda: -leg_angle(), "angle_clockwise", "measured clockwise"),
+    (lambda: sp.pi / 2 - leg_angle(), "angle_from_y_axis_clockwise", "compass bearing"),
+    (lambda: leg_angle(direction=sp.atan), "atan_quadrant", "use atan2(dy, dx)"),
+    (lambda: leg_angle(lengths=(L2, L1)), "lengths_swapped", "law of cosines"),
+    (lambda: leg_angle().subs(L1, 0.2), "numbers", "you typed a number"),
+])
+def test_leg_ik_mistakes_are_diagnosed(rrr, answer, key, words):
+    r = check_ik(answer(), rrr)
+    assert r.status == "fail" and r.details["matched"] == key
+    assert words in r.diagnosis
+    assert r.message.startswith("your theta1 is not the model's at ")
+
+
+def test_leg_ik_slider_of_the_3prr(prr):
+    """rho: the slider at A + rho u on the guide, |B - (A + rho u)| = L2: a quadratic in rho."""
+    rho, al = sp.Symbol("rho"), sp.Symbol("alpha1")
+    u = sp.Matrix([sp.cos(al), sp.sin(al)])
+    d = platform_joint(0) - sp.Matrix(A_PTS[0])
+    far = d.dot(u) + sp.sqrt(d.dot(u)**2 - d.dot(d) + L2**2)
+    quadratic = (rho**2 - 2 * rho * d.dot(u) + d.dot(d) - L2**2).subs(rho, far)
+    at = {s: v for s, v in zip(sorted(quadratic.free_symbols, key=str),
+                               np.linspace(0.05, 0.3, len(quadratic.free_symbols)), strict=True)}
+    assert abs(complex(quadratic.subs(at).evalf())) < 1e-12
+    assert check_ik(far, prr, mode=1).status == "pass"
+    near = d.dot(u) - sp.sqrt(d.dot(u)**2 - d.dot(d) + L2**2)
+    r = check_ik(near, prr, mode=1)
+    assert r.details["matched"] == "working_mode" and "slider nearer" in r.diagnosis
+
+
+@pytest.mark.parametrize("answer, kw, status, words", [
+    (..., {}, "unanswered", "not answered yet"),
+    (sp.Symbol("theta1") + x, {}, "invalid", "cannot contain joint coordinates"),
+    (sp.Symbol("L3") * x, {}, "invalid", "`L3` is not a symbol of this question"),
+    ([x, y], {}, "invalid", "is a single expression"),
+    (x, {"leg": 4}, "invalid", "leg must be 1, 2 or 3"),
+    (x, {"mode": 2}, "invalid", "working mode 2 does not exist"),
+    (sp.acos(x + 5), {}, "invalid", "is not real at some poses"),
+    (x, {"bogus": 1}, "invalid", "unknown option 'bogus'"),
+])
+def test_leg_ik_bad_input(rrr, answer, kw, status, words):
+    r = check_ik(answer, rrr, **kw)
+    assert r.status == status and words in r.message
+
+
+def test_checks_refuse_a_model_that_is_no_platform():
+    r = check_ik(x, cl.single_pendulum())
+    assert r.status == "invalid" and "parallel platform" in r.message
+
+
+# --- Jacobians A and B ---------------------------------------------------------------------------
+def jacobian_rows(*, squared=False, rotated=True):
+    """A and B by hand: n_i the distal link's direction (cos psi_i, sin psi_i), or the
+    derivatives of the squared closure |B_i - C_i|^2 - L2^2."""
+    A, B = sp.zeros(3, 3), sp.zeros(3, 3)
+    for i in range(3):
+        b = sp.Matrix(B_PTS[i])
+        arm = ROT * b if rotated else b
+        C = sp.Matrix(A_PTS[i]) + L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
+        if squared:
+            e = platform_joint(i) - C
+            f = e.dot(e) - L2**2
+            A[i, :] = sp.Matrix([[f.diff(x), f.diff(y), f.diff(phi)]])
+            B[i, i] = -f.diff(TH[i])
+        else:
+            n = sp.Matrix([sp.cos(PSI[i]), sp.sin(PSI[i])])
+            A[i, :] = sp.Matrix([[n[0], n[1], arm[0] * n[1] - arm[1] * n[0]]])
+            B[i, i] = L1 * sp.sin(PSI[i] - TH[i])
+    return A, B
+
+
+def test_jacobians_by_hand_agree_with_finite_differences(rrr):
+    """The hand A and B (as evaluated by the check) against central differences of the closure."""
+    A, B = jacobian_rows(squared=True)
+    g = parallel.geometry(rrr)
+    pose = np.array(POSE)
+    q = cl.kinematics.parallel.inverse_kinematics(g, pose)
+    vals = {sp.Symbol(k): v for k, v in rrr.defaults().items()}
+    vals.update({x: pose[0], y: pose[1], phi: pose[2], **dict(zip(TH, q, strict=True))})
+    An = np.array(A.subs(vals), dtype=float)
+    Bn = np.array(B.subs(vals), dtype=float)
+    h = 1e-6
+
+    def f(p, qq):
+        C, r = g.circles(qq)
+        e = g.platform_points(p) - C
+        return np.sum(e * e, -1) - r**2
+    dA = np.column_stack([(f(pose + h * e, q) - f(pose - h * e, q)) / (2 * h) for e in np.eye(3)])
+    dB = -np.column_stack([(f(pose, q + h * e) - f(pose, q - h * e)) / (2 * h) for e in np.eye(3)])
+    assert np.allclose(An, dA, atol=1e-6) and np.allclose(Bn, dB, atol=1e-6)
+
+
+@pytest.mark.parametrize("which", ["A", "B"])
+def test_jacobian_right_and_conventions(rrr, which):
+    A, B = jacobian_rows()
+    J = A if which == "A" else B
+    assert cl.check.platform_jacobian(J, rrr, matrix=which).message == "correct."
+    r = cl.check.platform_jacobian(-J, rrr, matrix=which)
+    assert r.status == "pass" and "other sign convention" in r.message
+    As, Bs = jacobian_rows(squared=True)
+    r = cl.check.platform_jacobian(As if which == "A" else Bs, rrr, matrix=which)
+    assert r.status == "pass" and "every row is 2*L2 times" in r.message
+    assert r.details["factors"] == pytest.approx([2.0] * 3)
+
+
+def test_jacobian_one_factor_per_leg(rrr):
+    A, _ = jacobian_rows()
+    mixed = sp.Matrix.vstack(A[0, :], -A[1, :], 3 * A[2, :])
+    r = cl.check.platform_jacobian(mixed, rrr, matrix="A")
+    assert r.status == "pass"
+    assert "row 1 is the library's with the other sign; row 2 is the library's times 3" in \
+        r.message
+
+
+@pytest.mark.parametrize("make, which, key, words", [
+    (lambda A, B: B, "A", "jacobians_swapped", "Jacobians A and B swapped"),
+    (lambda A, B: A, "B", "jacobians_swapped", "inverse velocity map is q' = B^-1 A x'"),
+    (lambda A, B: jacobian_rows(rotated=False)[0], "A", "moment_arm_unrotated",
+     "not rotated by phi"),
+    (lambda A, B: A.T, "A", "transposed", "One row per leg"),
+    (lambda A, B: B.subs(L1, 0.2), "B", "numbers", "you typed a number"),
+])
+def test_jacobian_mistakes_are_diagnosed(rrr, make, which, key, words):
+    r = cl.check.platform_jacobian(make(*jacobian_rows()), rrr, matrix=which)
+    assert r.status == "fail" and r.details["matched"] == key and words in r.diagnosis
+    assert "also when each row may carry a factor of its own" in r.message
+
+
+@pytest.mark.parametrize("answer, kw, words", [
+    (sp.eye(2), {}, "must be 3x3 (one row per leg, one column per platform coordinate"),
+    (sp.eye(3) * sp.Symbol("theta1_dot"), {}, "did you mean `theta1`?"),
+    (sp.eye(3), {"matrix": "C"}, "matrix must be \"A\""),
+])
+def test_jacobian_bad_input(rrr, answer, kw, words):
+    r = cl.check.platform_jacobian(answer, rrr, **kw)
+    assert r.status == "invalid" and words in r.message
+
+
+# --- the mass matrix reduced to the platform pose ------------------------------------------------
+def kinetic_energy_at(model, pose, twist):
+    """T of every body of the model at the consistent state of a pose and twist."""
+    x0 = parallel.state(model, pose, twist)
+    t = me.dynamicsymbols._t
+    T = model.derived["kinetic_energy"]()
+    rates = {q.diff(t): v for q, v in zip(model.q, x0[9:], strict=True)}
+    coords = {q: v for q, v in zip(model.q, x0[:9], strict=True)}
+    params = {sp.Symbol(k): v for k, v in model.defaults().items()}
+    return float(T.subs(rates).subs(coords).subs(params))
+
+
+@pytest.mark.parametrize("builder", [cl.models.three_rrr, cl.models.three_prr,
+                                     cl.models.three_rpr])
+def test_reduced_mass_matrix_gives_the_kinetic_energy_of_every_body(builder):
+    model = builder()
+    pose = [0.01, -0.02, 0.15]
+    Mx = mass_matrix_reference(reference(model), pose=pose, mode=(1, 1, 1))
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        twist = rng.normal(size=3) * [0.1, 0.1, 1.0]
+        assert 0.5 * twist @ Mx @ twist == pytest.approx(kinetic_energy_at(model, pose, twist),
+                                                         rel=1e-10)
+    assert cl.check.platform_mass_matrix(Mx, model, pose=pose).status == "pass"
+
+
+def test_mass_matrix_mistakes_are_diagnosed(rrr):
+    ref = reference(rrr)
+    p = rrr.defaults()
+    at = lambda **kw: mass_matrix_reference(ref, pose=POSE, mode=(1, 1, 1), **kw)  # noqa: E731
+    cases = [(np.diag([p["mp"], p["mp"], p["Ip"]]), "legs_massless", "only the platform has mass"),
+             (at(values={"I1": 0, "I2": 0}), "links_point_masses", "point masses"),
+             (at(values={"Ip": 0}), "platform_inertia_missing", "Ip is left out"),
+             (at(swapped=True), "jacobians_swapped", "Jacobians A and B swapped"),
+             (at(space="actuated"), "space", "M_q = J^T M_x J")]
+    for answer, key, words in cases:
+        r = cl.check.platform_mass_matrix(answer, rrr)
+        assert r.status == "fail" and r.details["matched"] == key and words in r.diagnosis, key
+    r = cl.check.platform_mass_matrix(at(space="actuated"), rrr, space="actuated")
+    assert r.status == "pass"
+    r = cl.check.platform_mass_matrix(at(values={"Ip": 0}), rrr)
+    assert "entry M[2, 2] differs" in r.message
+
+
+@pytest.mark.parametrize("answer, kw, words", [
+    (np.eye(2), {}, "must be 3x3 (one row and one column per rate: x', y', phi')"),
+    (np.eye(3), {"space": "joint"}, "space must be \"platform\""),
+    (np.eye(3), {"pose": [5.0, 0.0, 0.0]}, "is not one the platform can take"),
+])
+def test_mass_matrix_bad_input(rrr, answer, kw, words):
+    r = cl.check.platform_mass_matrix(answer, rrr, **kw)
+    assert r.status == "invalid" and words in r.message
+
+
+# --- the grader's path and the provider -----------------------------------------------------------
+def test_grader_verdict_equals_the_notebook_check(rrr):
+    spec = {"builder": "three_rrr", "options": {"gravity": False}}
+    for kind, answer, opts in [("leg_inverse_kinematics", leg_angle(mode=-1), {"mode": 1}),
+                               ("platform_jacobian", jacobian_rows()[1], {"matrix": "A"})]:
+        seen = cl.check.KINDS and getattr(cl.check, kind)(answer, rrr, **opts)
+        graded = verdict(kind, answer, spec, **opts)
+        assert (seen.status, seen.message, seen.diagnosis) == \
+            (graded.status, graded.message, graded.diagnosis)
+
+
+def test_provider_declares_its_families_and_its_mass_mistakes(rrr):
+    """The provider's entry and its mutations (the full catalogue of a platform costs tens of
+    seconds to derive, so the catalogue's call is checked through the family -> provider map)."""
+    families = PROVIDERS["parallel_platform"]["families"]
+    assert {"working_mode", "offset_unrotated", "jacobians_swapped", "legs_massless"} <= \
+        set(families)
+    found = {m.key: m for m in platform_mutations(None, rrr)}
+    assert found["legs_massless"].subs == {n: 0 for n in ("m1", "m2", "I1", "I2")}
+    assert _provider_of("legs_massless") == "parallel_platform"
+    assert platform_mutations(None, cl.double_pendulum()) == []
