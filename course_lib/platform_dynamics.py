@@ -49,7 +49,7 @@ from .statespace import ConstraintSingularityError, statespace as _statespace
 
 __all__ = ["PlatformDynamics", "dynamics", "InverseDynamics", "inverse_dynamics",
            "ComputedTorque", "computed_torque", "Circle", "Segment", "SingularCrossing",
-           "through_parallel_singularity", "PlatformDynamicsError"]
+           "through_parallel_singularity", "PlatformDynamicsError", "singular_rotation"]
 
 _SPACES = ("task", "joint")
 _BUILDERS = (_pm.three_rrr, _pm.three_prr, _pm.three_rpr)
@@ -527,27 +527,21 @@ class SingularCrossing:
     t_singular: float
 
 
-def through_parallel_singularity(dyn, *, start=(0.0, 0.0, 0.0), mode=(1, 1, 1), overshoot=0.3,
-                                 duration=1.0, p=None) -> SingularCrossing:
-    """A rest-to-rest rotation about the start position that crosses ``det A = 0``.
+def singular_rotation(geometry, start=(0.0, 0.0, 0.0), *, mode=(1, 1, 1)) -> float:
+    """The platform angle [rad] nearest ``start`` where turning the platform about its position
+    reaches a parallel singularity (``det A = 0``) in the working ``mode``.
 
-    The platform is turned from ``start`` (its position kept) in the direction where the
-    working mode's ``det A`` first changes sign; the segment ends ``overshoot`` of the way
-    beyond the singular angle (so the singular pose is passed at about
-    ``1 / (1 + overshoot)`` of the rotation, where the platform still accelerates).
+    The angle is scanned in both directions up to 90 degrees (or until a leg is out of reach)
+    for a sign change of ``det A``, which is then refined by Brent's method.
 
     Examples
     --------
     >>> from course_lib.models import parallel as pm
-    >>> from course_lib import platform_dynamics as pd
-    >>> crossing = pd.through_parallel_singularity(pd.dynamics(pm.three_rrr()))
-    >>> round(float(crossing.singular_pose[2]), 3)
+    >>> round(singular_rotation(pm.geometry(pm.three_rrr())), 3)
     -0.505
     """
-    p = dyn._p(p)
-    g = dyn.geometry(p)
+    g = geometry
     start = _vector3(start, "start")
-    overshoot = _positive(overshoot, "overshoot")
 
     def det_a(phi):
         pose = np.array([start[0], start[1], phi])
@@ -569,7 +563,31 @@ def through_parallel_singularity(dyn, *, start=(0.0, 0.0, 0.0), mode=(1, 1, 1), 
         raise PlatformDynamicsError(f"turning the platform at {start[:2].tolist()} in mode {mode} "
                                     "reaches no parallel singularity within +-90 degrees before "
                                     "a leg is out of reach; try another start or working mode.")
-    phi_s = min(found, key=lambda a: abs(a - start[2]))
+    return float(min(found, key=lambda a: abs(a - start[2])))
+
+
+def through_parallel_singularity(dyn, *, start=(0.0, 0.0, 0.0), mode=(1, 1, 1), overshoot=0.3,
+                                 duration=1.0, p=None) -> SingularCrossing:
+    """A rest-to-rest rotation about the start position that crosses ``det A = 0``.
+
+    The platform is turned from ``start`` (its position kept) in the direction where the
+    working mode's ``det A`` first changes sign; the segment ends ``overshoot`` of the way
+    beyond the singular angle (so the singular pose is passed at about
+    ``1 / (1 + overshoot)`` of the rotation, where the platform still accelerates).
+
+    Examples
+    --------
+    >>> from course_lib.models import parallel as pm
+    >>> from course_lib import platform_dynamics as pd
+    >>> crossing = pd.through_parallel_singularity(pd.dynamics(pm.three_rrr()))
+    >>> round(float(crossing.singular_pose[2]), 3)
+    -0.505
+    """
+    p = dyn._p(p)
+    g = dyn.geometry(p)
+    start = _vector3(start, "start")
+    overshoot = _positive(overshoot, "overshoot")
+    phi_s = singular_rotation(g, start, mode=mode)
     end = start.copy()
     end[2] = start[2] + (1 + overshoot) * (phi_s - start[2])
     seg = Segment(start, end, _positive(duration, "duration (s)"))

@@ -299,3 +299,36 @@ def test_provider_declares_its_families_and_its_mass_mistakes(rrr):
     assert found["legs_massless"].subs == {n: 0 for n in ("m1", "m2", "I1", "I2")}
     assert _provider_of("legs_massless") == "parallel_platform"
     assert platform_mutations(None, cl.double_pendulum()) == []
+
+
+# --- the angle of the parallel singularity (the faulty step's measured quantity) ----------------
+def test_singular_angle_is_where_the_distal_lines_meet(rrr):
+    """At the reference angle the three distal links' lines are concurrent (checked here with
+    the lines' intersection, not det A), and the check accepts it."""
+    from course_lib.platform_dynamics import singular_rotation
+    g = parallel.geometry(rrr)
+    phi_s = singular_rotation(g)
+    pose = np.array([0.0, 0.0, phi_s])
+    pts = cl.kinematics.parallel.leg_points(g, pose, cl.kinematics.parallel.inverse_kinematics(g, pose))
+    C, B = pts["C"], pts["B"]
+
+    def meet(i, j):   # intersection of the lines C_i B_i and C_j B_j
+        d1, d2 = B[i] - C[i], B[j] - C[j]
+        s = np.linalg.solve(np.column_stack([d1, -d2]), C[j] - C[i])
+        return C[i] + s[0] * d1
+    assert np.linalg.norm(meet(0, 1) - meet(0, 2)) < 1e-8
+    assert cl.check.singular_angle(phi_s + 5e-4, rrr).status == "pass"
+
+
+@pytest.mark.parametrize("answer, status, matched, words", [
+    (-28.956, "fail", "degrees", "in degrees"),
+    (0.50536, "fail", "direction", "wrong direction"),
+    (-0.3, "fail", None, "off by more than 0.001 rad"),
+    ("-0.5", "invalid", None, "text"),
+    (sp.Symbol("phi"), "invalid", None, "it contains phi"),
+    ([-0.5, 0.1], "invalid", None, "one number"),
+])
+def test_singular_angle_answers(rrr, answer, status, matched, words):
+    r = cl.check.singular_angle(answer, rrr)
+    assert r.status == status and r.details.get("matched") == matched
+    assert words in (r.diagnosis or r.message)

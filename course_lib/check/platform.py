@@ -14,6 +14,8 @@ and ``three_rpr``:
   factor is the same velocity constraint when the same row of the other matrix carries it, so a
   row scaled by a constant, by -1 (the other sign convention) or by ``2 r_i`` (the closure written
   as a squared distance) passes, and the message says which.
+* ``singular_angle`` -- the platform angle where a rotation about the start position meets
+  ``det A = 0`` (the stage's faulty step: the student drives the platform there and measures).
 * ``platform_mass_matrix`` -- the mass matrix ``M_x`` of the whole mechanism in the platform
   rates (``T = x'^T M_x x' / 2``, ``space="platform"``) or ``M_q`` in the actuated rates
   (``space="actuated"``), as numbers at a stated pose and working mode with the default
@@ -42,6 +44,7 @@ from .normalize import AnswerError, to_table, unknown_message
 from .result import make_result
 
 __all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_mass_matrix",
+           "judge_singular_angle",
            "mass_matrix_reference", "DOCS", "OPTIONS"]
 
 _SEED = 404            # the same samples in the notebook and in the grader
@@ -55,6 +58,7 @@ OPTIONS = {
     "platform_jacobian": {"matrix": "A", "tol": _TOL},
     "platform_mass_matrix": {"pose": [0.02, 0.01, 0.2], "mode": [1, 1, 1],
                              "space": "platform", "tol": _TOL},
+    "singular_angle": {"start": [0.0, 0.0, 0.0], "mode": [1, 1, 1], "tol": 1e-3},
 }
 
 
@@ -572,6 +576,58 @@ def judge_mass_matrix(kind, answer, ref, opts, meta):
                        details=details)
 
 
+# --- the angle of a parallel singularity ---------------------------------------------------
+def _number(answer):
+    table = to_table(answer, "your angle")
+    if table.shape != (1, 1):
+        raise AnswerError("invalid", f"your angle is one number (in rad); yours is "
+                                     f"{table.container}.")
+    value = table.entries[0]
+    if getattr(value, "free_symbols", None):
+        raise AnswerError("invalid", f"your angle is one number (in rad), but it contains "
+                                     f"{', '.join(sorted(map(str, value.free_symbols)))}.")
+    try:
+        number = complex(value)
+    except (TypeError, ValueError):
+        raise AnswerError("invalid", "your angle is not a number.") from None
+    if number.imag or not np.isfinite(number.real):
+        raise AnswerError("invalid", f"your angle is {value}, not a finite real number.")
+    return number.real
+
+
+def judge_singular_angle(kind, answer, ref, opts, meta):
+    """The judge of ``singular_angle``: where turning the platform meets ``det A = 0``."""
+    from ..models import parallel
+    from ..platform_dynamics import PlatformDynamicsError, singular_rotation
+    model = _platform_model(ref)
+    value, tol = _number(answer), float(opts["tol"])
+    try:
+        start = np.asarray(opts["start"], dtype=float).reshape(3)
+        mode = tuple(int(m) for m in opts["mode"])
+        expected = singular_rotation(parallel.geometry(model), start, mode=mode)
+    except (TypeError, ValueError, PlatformDynamicsError) as err:
+        raise AnswerError("invalid", f"the question's start pose or working mode has no "
+                                     f"parallel singularity to find ({err}); this is a problem "
+                                     "in the question itself.") from None
+    details = {"start": start.tolist(), "mode": list(mode), "tol": tol}
+    if abs(value - expected) <= tol:
+        return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    message = (f"your angle ({value:.6g} rad) is not where this rotation meets the parallel "
+               f"singularity: it is off by more than {tol:g} rad.")
+    diagnosis = None
+    if opts["diagnose"]:
+        if abs(value - np.degrees(expected)) <= np.degrees(tol):
+            details["matched"] = "degrees"
+            diagnosis = ("Your value is the right angle in degrees; give it in radians (the "
+                         "unit of phi).")
+        elif abs(value + expected - 2 * start[2]) <= tol:
+            details["matched"] = "direction"
+            diagnosis = ("Your value has the right size but the wrong direction of rotation "
+                         "from the start: look at the sign of phi where det A changes sign.")
+    return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                       details=details)
+
+
 # --- the docstrings of the public checks ----------------------------------------------------
 DOCS = {}
 DOCS["leg_inverse_kinematics"] = """Check one leg's inverse kinematics: the actuated joint of leg
@@ -678,4 +734,19 @@ DOCS["platform_mass_matrix"] = """Check the mass matrix of a platform reduced to
     >>> r = platform_mass_matrix(np.diag([p["mp"], p["mp"], p["Ip"]]), model)
     >>> r.status, r.details["matched"]
     ('fail', 'legs_massless')
+    """
+
+DOCS["singular_angle"] = """Check the platform angle [rad] at which turning the platform about
+    its start position meets a parallel singularity (``det A = 0``: the torques blow up there).
+
+    ``start`` is the pose the rotation starts from (its x, y are kept), ``mode`` the working
+    mode; ``tol`` (1e-3 rad) the tolerance. Diagnoses degrees for radians and the wrong direction.
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> singular_angle(-0.5054, cl.models.three_rrr()).status
+    'pass'
+    >>> singular_angle(-28.96, cl.models.three_rrr()).diagnosis
+    'Your value is the right angle in degrees; give it in radians (the unit of phi).'
     """
