@@ -332,3 +332,30 @@ def test_singular_angle_answers(rrr, answer, status, matched, words):
     r = cl.check.singular_angle(answer, rrr)
     assert r.status == status and r.details.get("matched") == matched
     assert words in (r.diagnosis or r.message)
+
+
+# --- one leg's loop closure -----------------------------------------------------------------------
+def closure_forms(i=0, *, rotated=True):
+    Bp = platform_joint(i, rotated=rotated)
+    e = Bp - sp.Matrix(A_PTS[i]) - L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
+    return {"squared": e.dot(e) - L2**2, "distance": sp.sqrt(e.dot(e)) - L2,
+            "vector": e - L2 * sp.Matrix([sp.cos(PSI[i]), sp.sin(PSI[i])])}
+
+
+@pytest.mark.parametrize("form", ["squared", "distance", "vector"])
+@pytest.mark.parametrize("leg", [1, 3])
+def test_leg_closure_forms_pass_and_unrotated_is_diagnosed(rrr, form, leg):
+    assert cl.check.leg_closure(closure_forms(leg - 1)[form], rrr, leg=leg).status == "pass"
+    r = cl.check.leg_closure(closure_forms(leg - 1, rotated=False)[form], rrr, leg=leg)
+    assert r.status == "fail" and r.details["matched"] == "offset_unrotated"
+    assert f"does not vanish where leg {leg} is assembled" in r.message
+
+
+@pytest.mark.parametrize("answer, words", [
+    (sp.S(0), "it is an identity, not a constraint"),
+    (sp.Matrix([x, y, phi]), "one equation (a distance) or two"),
+    (closure_forms()["squared"] + sp.Symbol("L3"), "`L3` is not a symbol of this question"),
+])
+def test_leg_closure_bad_input(rrr, answer, words):
+    r = cl.check.leg_closure(answer, rrr)
+    assert r.status == "invalid" and words in r.message

@@ -477,6 +477,9 @@ KINDS.update({
         "platform_mass_matrix", "reduced mass matrix", _platform.judge_mass_matrix, prefix="M",
         options=_platform.OPTIONS["platform_mass_matrix"],
         doc=_platform.DOCS["platform_mass_matrix"]),
+    "leg_closure": Kind(
+        "leg_closure", "loop closure", _platform.judge_leg_closure,
+        options=_platform.OPTIONS["leg_closure"], doc=_platform.DOCS["leg_closure"]),
     "singular_angle": Kind(
         "singular_angle", "singular angle", _platform.judge_singular_angle,
         options=_platform.OPTIONS["singular_angle"], doc=_platform.DOCS["singular_angle"]),

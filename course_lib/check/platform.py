@@ -36,6 +36,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import sympy as sp
 
 from ..models.mutations.parallel_platform import kinematic_mistakes, platform_mutations
 from .compare import compile_answer
@@ -44,7 +45,7 @@ from .normalize import AnswerError, to_table, unknown_message
 from .result import make_result
 
 __all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_mass_matrix",
-           "judge_singular_angle",
+           "judge_singular_angle", "judge_leg_closure",
            "mass_matrix_reference", "DOCS", "OPTIONS"]
 
 _SEED = 404            # the same samples in the notebook and in the grader
@@ -58,6 +59,7 @@ OPTIONS = {
     "platform_jacobian": {"matrix": "A", "tol": _TOL},
     "platform_mass_matrix": {"pose": [0.02, 0.01, 0.2], "mode": [1, 1, 1],
                              "space": "platform", "tol": _TOL},
+    "leg_closure": {"leg": 1, "tol": _TOL},
     "singular_angle": {"start": [0.0, 0.0, 0.0], "mode": [1, 1, 1], "tol": 1e-3},
 }
 
@@ -347,6 +349,81 @@ def judge_leg_ik(kind, answer, ref, opts, meta):
         elif np.all(d[:n] <= tol):
             diagnosis = _numbers_note(True, False).strip()
             details["matched"] = "numbers"
+    return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                       details=details)
+
+
+# --- one leg's loop closure ----------------------------------------------------------------
+def _off_manifold(case, leg, shift=0.3):
+    """The case with leg ``leg``'s actuated joint moved off its assembled value."""
+    q = case.q.copy()
+    q[:, leg] += shift * (case.geometry.length if case.geometry.actuator == "prismatic" else 1)
+    return Case(case.values, case.geometry, case.pose, q, case.modes, leg=case.leg,
+                mode=case.mode)
+
+
+def _unrotated_case(case):
+    """The configurations a student would reach with B_i = p + b_i (no rotation by phi)."""
+    g = case.geometry
+    B = case.pose[..., None, :2] + g.platform[None]
+    q, margin = g.leg_ik(B, case.modes)
+    if np.any(margin < 0):
+        return None
+    unrotated = Case(case.values, g, case.pose.copy(), q, case.modes)
+    return unrotated, B
+
+
+def judge_leg_closure(kind, answer, ref, opts, meta):
+    """The judge of ``leg_closure``: expressions that vanish exactly where leg ``leg`` is
+    assembled (any form: a vector loop with psi_i, a squared distance, a distance), and not
+    where its actuated joint is moved away."""
+    model = _platform_model(ref)
+    leg, tol = opts["leg"], float(opts["tol"])
+    if leg not in (1, 2, 3):
+        raise AnswerError("invalid", f"leg must be 1, 2 or 3; got {leg!r}.")
+    found = _cached_cases(ref, leg=leg - 1, mode=1)
+    table = to_table(answer, "your loop closure")
+    if table.shape[0] * table.shape[1] > 2:
+        raise AnswerError("invalid", f"your loop closure of one leg is one equation (a distance) "
+                                     f"or two (the x and y components of the loop); yours has "
+                                     f"{table.shape[0] * table.shape[1]} entries.")
+    allowed = list(found[0].env(model))
+    prog = _program(sp.Matrix(table.shape[0], table.shape[1], table.entries)
+                    if not table.scalar else table.entries[0], table.shape if not table.scalar
+                    else (1, 1), "loop closure", allowed, (),
+                    {"layout": "", "forbidden": ""})
+    on = _run(prog, [c.env(model) for c in found], "loop closure")
+    off = _run(prog, [_off_manifold(c, leg - 1).env(model) for c in found], "loop closure")
+    L = found[0].geometry.length
+    scale = np.abs(off).max() + L
+    details = {"leg": leg}
+    zero_on = np.all(np.abs(on) <= tol * scale)
+    zero_off = np.all(np.abs(off).max(0) <= tol * scale)
+    if zero_on and not zero_off:
+        return make_result("pass", "correct: it vanishes exactly where the leg is assembled.",
+                           meta, equivalent=True, details=details)
+    if zero_on:
+        raise AnswerError("invalid", "your loop closure is zero everywhere, also where the leg "
+                                     "is not assembled: it is an identity, not a constraint.")
+    message = (f"your loop closure does not vanish where leg {leg} is assembled (it is "
+               f"{np.abs(on).max():.3g} at some assembled poses).")
+    diagnosis = None
+    if opts["diagnose"]:
+        alt = [_unrotated_case(c) for c in found]
+        if all(a is not None for a in alt):
+            envs = []
+            for case, B in alt:
+                env = case.env(model)
+                Cpts, _ = case.geometry.circles(case.q)
+                e = B - Cpts
+                env.update({f"psi{i + 1}": np.arctan2(e[:, i, 1], e[:, i, 0]) for i in range(3)})
+                envs.append(env)
+            vals = _run(prog, envs, "loop closure")
+            if np.all(np.abs(vals) <= tol * scale):
+                mistake = next(m for m in kinematic_mistakes("leg_inverse_kinematics")
+                               if m.key == "offset_unrotated")
+                details["matched"] = mistake.key
+                diagnosis = f"Your loop closure matches {mistake.title}. {mistake.explanation}"
     return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
                        details=details)
 
@@ -749,4 +826,24 @@ DOCS["singular_angle"] = """Check the platform angle [rad] at which turning the 
     'pass'
     >>> singular_angle(-28.96, cl.models.three_rrr()).diagnosis
     'Your value is the right angle in degrees; give it in radians (the unit of phi).'
+    """
+
+DOCS["leg_closure"] = """Check the loop closure of one leg of a platform: one expression (a
+    distance, a squared distance) or two (the x and y components of the vector loop, which may
+    use the passive angle ``psi_i``) that vanish exactly where leg ``leg`` is assembled.
+
+    Judged at assembled configurations (any form that vanishes there passes) and where the leg's
+    actuated joint is moved away (it must not vanish there). Diagnoses the platform joint placed
+    without the platform's rotation.
+
+    Examples
+    --------
+    >>> import sympy as sp, course_lib as cl
+    >>> x, y, phi, th, L1, L2 = sp.symbols("x y phi theta1 L1 L2")
+    >>> xA, yA, xb, yb = sp.symbols("xA1 yA1 xb1 yb1")
+    >>> Bx = x + xb*sp.cos(phi) - yb*sp.sin(phi)
+    >>> By = y + xb*sp.sin(phi) + yb*sp.cos(phi)
+    >>> f = (Bx - xA - L1*sp.cos(th))**2 + (By - yA - L1*sp.sin(th))**2 - L2**2
+    >>> leg_closure(f, cl.models.three_rrr()).status
+    'pass'
     """

@@ -7,7 +7,9 @@
 * :mod:`~course_lib.viz.widgets` -- :class:`Explorer`, sliders that re-simulate and redraw;
 * :mod:`~course_lib.viz.drawing` -- the numeric positions of a model's points, and :func:`sketch`, the
   labelled drawing of a mechanism (lengths, centres of mass, angles with their arcs);
-* :mod:`~course_lib.viz.printing` -- :func:`init_printing`: equations typeset with dotted rates.
+* :mod:`~course_lib.viz.printing` -- :func:`init_printing`: equations typeset with dotted rates;
+* :mod:`~course_lib.viz.platform` -- the parallel platforms drawn, animated along a path, and a
+  pose widget with the singularity indicator (stage 04).
 
 Use as ``cl.viz.animate(model, result)``.
 """
@@ -17,7 +19,9 @@ from .plots import (new_axes, plot_coordinates, plot_energy, plot_error_vs_cpu, 
                     plot_runs)
 from .printing import init_printing, latex
 from .widgets import Explorer
+from . import platform  # stage 04: cl.viz.platform.draw_platform, animate_platform, ...
 
 __all__ = ["animate", "Drawing", "drawing", "sketch", "Sketch", "Explorer", "new_axes", "plot_coordinates",
            "plot_energy", "plot_outputs", "plot_runs", "plot_error_vs_cpu", "init_printing",
-           "latex"]
+           "latex",
+           "platform"]
