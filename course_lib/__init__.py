@@ -22,7 +22,7 @@ __all__ = ["check", "codegen", "models", "viz", "notebooks", "linear", "lineariz
 def __getattr__(name):
     # viz (matplotlib, ipywidgets) and notebooks (nbformat) load on first use: importing them
     # eagerly adds about half a second to every kernel start, the grader's kernels included.
-    if name in ("viz", "notebooks", "control", "realtime"):
+    if name in ("viz", "notebooks", "control", "realtime", "platform_dynamics"):
         import importlib
         module = importlib.import_module(f"{__name__}.{name}")
         globals()[name] = module
@@ -30,3 +30,4 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ += ["control", "realtime"]   # loaded on first use, as viz (python-control is slow to import)
+__all__ += ["platform_dynamics"]  # stage 04, loaded on first use
