@@ -10,3 +10,4 @@ One module per family, numeric (NumPy/SciPy), independent of the symbolic models
 * :mod:`.workspace` -- constant-orientation workspace, manipulability and condition-number maps
   of the parallel platforms, with a plot (stage 04).
 """
+from . import parallel, workspace  # noqa: E402,F401 - cl.kinematics.parallel / .workspace in notebooks
