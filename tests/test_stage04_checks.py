@@ -17,14 +17,10 @@ from course_lib.check.reference import reference
 from course_lib.models import parallel
 from course_lib.models.mutations import PROVIDERS, _provider_of
 from course_lib.models.mutations.parallel_platform import platform_mutations
+from stage04_answers import (A_PTS, B_PTS, L1, L2, PSI, ROT, TH, closure_forms,  # noqa: F401
+                             jacobian_rows, leg_angle, leg_angle_acos_form, phi, platform_joint,
+                             x, y)  # tests/ is on sys.path
 
-x, y, phi = sp.symbols("x y phi")
-L1, L2 = sp.symbols("L1 L2")
-TH = sp.symbols("theta1:4")
-PSI = sp.symbols("psi1:4")
-A_PTS = [sp.symbols(f"xA{i} yA{i}") for i in (1, 2, 3)]
-B_PTS = [sp.symbols(f"xb{i} yb{i}") for i in (1, 2, 3)]
-ROT = sp.Matrix([[sp.cos(phi), -sp.sin(phi)], [sp.sin(phi), sp.cos(phi)]])
 POSE = [0.02, 0.01, 0.2]
 
 
@@ -36,30 +32,6 @@ def rrr():
 @pytest.fixture(scope="module")
 def prr():
     return cl.models.three_prr()
-
-
-def platform_joint(i, *, rotated=True):
-    b = sp.Matrix(B_PTS[i])
-    return sp.Matrix([x, y]) + (ROT * b if rotated else b)
-
-
-def leg_angle(i=0, *, mode=1, rotated=True, lengths=(L1, L2), direction=sp.atan2):
-    """theta_i by hand: the direction of A_i -> B_i plus or minus the angle of the triangle."""
-    d = platform_joint(i, rotated=rotated) - sp.Matrix(A_PTS[i])
-    dist2 = d.dot(d)
-    l1, l2 = lengths
-    beta = sp.acos((l1**2 + dist2 - l2**2) / (2 * l1 * sp.sqrt(dist2)))
-    heading = direction(d[1], d[0]) if direction is sp.atan2 else sp.atan(d[1] / d[0])
-    return heading + mode * beta
-
-
-def leg_angle_acos_form(i=0):
-    """The same angle from the elbow's position: C = A + L1 (cos, sin), |B - C| = L2 solved as
-    a cos(theta) + b sin(theta) = c, i.e. theta = atan2(b, a) + acos(c / sqrt(a^2 + b^2))."""
-    d = platform_joint(i) - sp.Matrix(A_PTS[i])
-    a, b = 2 * L1 * d[0], 2 * L1 * d[1]
-    c = d.dot(d) + L1**2 - L2**2
-    return sp.atan2(b, a) + sp.acos(c / sp.sqrt(a**2 + b**2))
 
 
 def check_ik(answer, model, **kw):
@@ -137,26 +109,6 @@ def test_checks_refuse_a_model_that_is_no_platform():
 
 
 # --- Jacobians A and B ---------------------------------------------------------------------------
-def jacobian_rows(*, squared=False, rotated=True):
-    """A and B by hand: n_i the distal link's direction (cos psi_i, sin psi_i), or the
-    derivatives of the squared closure |B_i - C_i|^2 - L2^2."""
-    A, B = sp.zeros(3, 3), sp.zeros(3, 3)
-    for i in range(3):
-        b = sp.Matrix(B_PTS[i])
-        arm = ROT * b if rotated else b
-        C = sp.Matrix(A_PTS[i]) + L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
-        if squared:
-            e = platform_joint(i) - C
-            f = e.dot(e) - L2**2
-            A[i, :] = sp.Matrix([[f.diff(x), f.diff(y), f.diff(phi)]])
-            B[i, i] = -f.diff(TH[i])
-        else:
-            n = sp.Matrix([sp.cos(PSI[i]), sp.sin(PSI[i])])
-            A[i, :] = sp.Matrix([[n[0], n[1], arm[0] * n[1] - arm[1] * n[0]]])
-            B[i, i] = L1 * sp.sin(PSI[i] - TH[i])
-    return A, B
-
-
 def test_jacobians_by_hand_agree_with_finite_differences(rrr):
     """The hand A and B (as evaluated by the check) against central differences of the closure."""
     A, B = jacobian_rows(squared=True)
@@ -335,13 +287,6 @@ def test_singular_angle_answers(rrr, answer, status, matched, words):
 
 
 # --- one leg's loop closure -----------------------------------------------------------------------
-def closure_forms(i=0, *, rotated=True):
-    Bp = platform_joint(i, rotated=rotated)
-    e = Bp - sp.Matrix(A_PTS[i]) - L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
-    return {"squared": e.dot(e) - L2**2, "distance": sp.sqrt(e.dot(e)) - L2,
-            "vector": e - L2 * sp.Matrix([sp.cos(PSI[i]), sp.sin(PSI[i])])}
-
-
 @pytest.mark.parametrize("form", ["squared", "distance", "vector"])
 @pytest.mark.parametrize("leg", [1, 3])
 def test_leg_closure_forms_pass_and_unrotated_is_diagnosed(rrr, form, leg):
@@ -359,3 +304,23 @@ def test_leg_closure_forms_pass_and_unrotated_is_diagnosed(rrr, form, leg):
 def test_leg_closure_bad_input(rrr, answer, words):
     r = cl.check.leg_closure(answer, rrr)
     assert r.status == "invalid" and words in r.message
+
+
+BAD = {"placeholder": ..., "None": None, "text": "theta1", "bool": True, "dict": {"a": 1},
+       "set": {1}, "function": lambda v: v, "nan": sp.nan, "oo": sp.oo, "imaginary": sp.I * x,
+       "relational": x > 1, "Integral": sp.Integral(x, x), "MatrixSymbol": sp.MatrixSymbol("M", 3, 3),
+       "3-d array": np.zeros((2, 2, 2)), "f(t)": sp.Function("f")(sp.Symbol("t")),
+       "empty list": [], "complex": 1 + 2j}
+
+
+@pytest.mark.parametrize("kind", ["leg_closure", "leg_inverse_kinematics", "platform_jacobian",
+                                  "platform_mass_matrix", "singular_angle"])
+def test_no_traceback_on_the_platform(rrr, kind):
+    for label, answer in BAD.items():
+        r = getattr(cl.check, kind)(answer, rrr)
+        assert r.status in ("invalid", "unanswered", "fail"), (kind, label, r.message)
+        assert "Please tell your instructor" not in r.message, (kind, label, r.message)
+        if label == "placeholder":
+            assert r.status == "unanswered"
+        if label == "text":
+            assert "text" in r.message, (kind, r.message)

@@ -41,7 +41,7 @@ import sympy as sp
 from ..models.mutations.parallel_platform import kinematic_mistakes, platform_mutations
 from .compare import compile_answer
 from .evaluate import Program
-from .normalize import AnswerError, to_table, unknown_message
+from .normalize import AnswerError, residual, to_table, unknown_message
 from .result import make_result
 
 __all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_mass_matrix",
@@ -297,6 +297,7 @@ def _first_diagnosis(kind, found, close, noun):
 
 def judge_leg_ik(kind, answer, ref, opts, meta):
     """The judge of ``leg_inverse_kinematics``: one joint value against the leg's IK."""
+    to_table(answer, "your joint value")          # the answer's form first, then the model
     model = _platform_model(ref)
     leg, mode, tol = opts["leg"], opts["mode"], float(opts["tol"])
     if leg not in (1, 2, 3):
@@ -377,6 +378,12 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
     """The judge of ``leg_closure``: expressions that vanish exactly where leg ``leg`` is
     assembled (any form: a vector loop with psi_i, a squared distance, a distance), and not
     where its actuated joint is moved away."""
+    if isinstance(answer, sp.Equality) or (isinstance(answer, (list, tuple)) and answer and
+                                            all(isinstance(a, sp.Equality) for a in answer)):
+        # |B - C|**2 = L2**2, or the loop's two components as equations: lhs - rhs = 0
+        answer = [residual(a) for a in answer] if isinstance(answer, (list, tuple)) else \
+            residual(answer)
+    to_table(answer, "your loop closure")
     model = _platform_model(ref)
     leg, tol = opts["leg"], float(opts["tol"])
     if leg not in (1, 2, 3):
@@ -493,6 +500,7 @@ def _convention(factors, matrix, architecture):
 
 def judge_jacobian(kind, answer, ref, opts, meta):
     """The judge of ``platform_jacobian``: A or B of ``A x' = B q'``, rows up to a factor."""
+    to_table(answer, "your Jacobian")
     model = _platform_model(ref)
     matrix = _choice(opts, "matrix", {"A": "the Jacobian of the platform pose",
                                       "B": "of the actuated joints"})
@@ -592,6 +600,7 @@ def mass_matrix_reference(ref, *, pose, mode, space="platform", values=None, swa
 
 def judge_mass_matrix(kind, answer, ref, opts, meta):
     """The judge of ``platform_mass_matrix``: 3 x 3 numbers at the stated pose."""
+    to_table(answer, "your mass matrix")
     model = _platform_model(ref)
     space = _choice(opts, "space", {"platform": "M_x, in x', y', phi'",
                                     "actuated": "M_q, in the actuated rates"})
@@ -676,8 +685,8 @@ def judge_singular_angle(kind, answer, ref, opts, meta):
     """The judge of ``singular_angle``: where turning the platform meets ``det A = 0``."""
     from ..models import parallel
     from ..platform_dynamics import PlatformDynamicsError, singular_rotation
-    model = _platform_model(ref)
     value, tol = _number(answer), float(opts["tol"])
+    model = _platform_model(ref)
     try:
         start = np.asarray(opts["start"], dtype=float).reshape(3)
         mode = tuple(int(m) for m in opts["mode"])
