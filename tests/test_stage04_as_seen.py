@@ -1,0 +1,193 @@
+"""Graded as seen, stage 04: the grade of an answer is the verdict the student saw in the notebook.
+
+The questions of ``solutions/04_parallel_platforms.ipynb`` (loop closure, one leg's inverse
+kinematics, A and B, the reduced mass matrix, the singular angle), answered in the forms students
+give them and with the mistakes of the stage made in the derivation (tests/stage04_answers.py),
+go through both paths, as in tests/test_graded_as_seen.py:
+
+1. the in-notebook check, called as the notebook calls it (``question=``, ``points=``);
+2. the answer exported by the grading kernel's code (:func:`course_lib.grading._export.encode`,
+   through JSON), decoded and judged by the grader's :func:`course_lib.grading.verdict.judge` from
+   the question built out of the REGISTRY record of path 1.
+
+Status, score, message and diagnosis must be identical; every wrong answer's diagnosis is
+asserted.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import course_lib as cl
+from course_lib.check import REGISTRY, clear
+from course_lib.check.platform import mass_matrix_reference
+from course_lib.check.reference import reference
+from course_lib.grading import _export
+from course_lib.grading.assignment import Question
+from course_lib.grading.execute import Exported
+from course_lib.grading.verdict import judge
+from stage04_answers import (L1, L2, closure_forms, jacobian_rows, leg_angle,  # tests/ on sys.path
+                             leg_angle_acos_form)
+
+MODEL = cl.models.three_rrr()
+POSE = [0.02, 0.01, 0.2]
+PHI_S = -0.50536051
+
+
+@dataclass
+class Case:
+    name: str
+    kind: str
+    answer: object
+    status: str
+    matched: str | None = None
+    text: str | None = None
+    options: dict | None = None
+
+
+def dynamic(expr):
+    """The same expression in functions of time, as sympy.physics.mechanics writes it."""
+    names = ["x", "y", "phi", "theta1", "theta2", "theta3", "psi1", "psi2", "psi3"]
+    return cl.to_dynamic(expr, names)
+
+
+def mass(**kw):
+    return mass_matrix_reference(reference(MODEL), pose=POSE, mode=(1, 1, 1), **kw)
+
+
+def corpus():
+    sq, dist, vec = (closure_forms()[k] for k in ("squared", "distance", "vector"))
+    cases = [
+        Case("closure squared", "leg_closure", sq, "pass"),
+        Case("closure distance", "leg_closure", dist, "pass"),
+        Case("closure vector loop with psi1", "leg_closure", vec, "pass"),
+        Case("closure vector as a list", "leg_closure", list(vec), "pass"),
+        Case("closure as Eq", "leg_closure", sp.Eq(sp.expand(sq + L2**2), L2**2), "pass"),
+        Case("closure expanded, functions of t", "leg_closure", dynamic(sp.expand(sq)), "pass"),
+        Case("closure times -3", "leg_closure", -3 * sq, "pass"),
+        Case("closure unrotated offset", "leg_closure", closure_forms(rotated=False)["squared"],
+             "fail", "offset_unrotated", "without the platform's rotation"),
+        Case("closure unrotated vector", "leg_closure", closure_forms(rotated=False)["vector"],
+             "fail", "offset_unrotated"),
+    ]
+    ik = leg_angle()
+    cases += [
+        Case("IK atan2 + acos", "leg_inverse_kinematics", ik, "pass"),
+        Case("IK from a cos + b sin = c", "leg_inverse_kinematics", leg_angle_acos_form(), "pass"),
+        Case("IK plus a whole turn", "leg_inverse_kinematics", ik + 2 * sp.pi, "pass",
+             text="modulo 2 pi"),
+        Case("IK Eq(theta1, ...)", "leg_inverse_kinematics", sp.Eq(sp.Symbol("theta1"), ik),
+             "pass"),
+        Case("IK 1x1 Matrix", "leg_inverse_kinematics", sp.Matrix([[ik]]), "pass"),
+        Case("IK one-item list", "leg_inverse_kinematics", [ik], "pass"),
+        Case("IK functions of t", "leg_inverse_kinematics", dynamic(ik), "pass"),
+        Case("IK leg 3, mode -1", "leg_inverse_kinematics", leg_angle(2, mode=-1), "pass",
+             options={"leg": 3, "mode": -1}),
+        Case("IK other working mode", "leg_inverse_kinematics", leg_angle(mode=-1), "fail",
+             "working_mode", "other working mode"),
+        Case("IK unrotated offset", "leg_inverse_kinematics", leg_angle(rotated=False), "fail",
+             "offset_unrotated", "B_i = p + R(phi) b_i"),
+        Case("IK from the y-axis", "leg_inverse_kinematics", ik - sp.pi / 2, "fail",
+             "angle_from_y_axis"),
+        Case("IK clockwise", "leg_inverse_kinematics", -ik, "fail", "angle_clockwise"),
+        Case("IK atan for atan2", "leg_inverse_kinematics", leg_angle(direction=sp.atan), "fail",
+             "atan_quadrant", "atan2"),
+        Case("IK lengths swapped", "leg_inverse_kinematics", leg_angle(lengths=(L2, L1)), "fail",
+             "lengths_swapped"),
+        Case("IK typed L1", "leg_inverse_kinematics", ik.subs(L1, 0.2), "fail", "numbers"),
+        Case("IK leg 1 for leg 2", "leg_inverse_kinematics", ik, "fail", None, "not the model's",
+             options={"leg": 2}),
+    ]
+    A, B = jacobian_rows()
+    As, Bs = jacobian_rows(squared=True)
+    jA, jB = {"matrix": "A"}, {"matrix": "B"}
+    cases += [
+        Case("A with psi", "platform_jacobian", A, "pass", options=jA),
+        Case("A squared closure", "platform_jacobian", As, "pass", text="2*L2", options=jA),
+        Case("A other sign", "platform_jacobian", -A, "pass", text="other sign", options=jA),
+        Case("A nested list", "platform_jacobian", A.tolist(), "pass", options=jA),
+        Case("A numpy object array", "platform_jacobian", np.array(A.tolist(), dtype=object),
+             "pass", options=jA),
+        Case("A functions of t", "platform_jacobian", dynamic(As), "pass", options=jA),
+        Case("B for A", "platform_jacobian", B, "fail", "jacobians_swapped", options=jA),
+        Case("A arm unrotated", "platform_jacobian", jacobian_rows(rotated=False)[0], "fail",
+             "moment_arm_unrotated", options=jA),
+        Case("A transposed", "platform_jacobian", A.T, "fail", "transposed", options=jA),
+        Case("B with psi", "platform_jacobian", B, "pass", options=jB),
+        Case("B squared closure", "platform_jacobian", Bs, "pass", options=jB),
+        Case("B = df/dq", "platform_jacobian", -B, "pass", text="A x' + B q' = 0", options=jB),
+        Case("B diagonal list", "platform_jacobian", [[B[i, j] for j in range(3)] for i in range(3)],
+             "pass", options=jB),
+        Case("A for B", "platform_jacobian", A, "fail", "jacobians_swapped", options=jB),
+        Case("B typed L1", "platform_jacobian", B.subs(L1, 0.2), "fail", "numbers", options=jB),
+    ]
+    p = MODEL.defaults()
+    jM = {"pose": POSE, "mode": [1, 1, 1]}
+    cases += [
+        Case("Mx numpy", "platform_mass_matrix", mass(), "pass", options=jM),
+        Case("Mx Matrix", "platform_mass_matrix", sp.Matrix(mass()), "pass", options=jM),
+        Case("Mx nested list", "platform_mass_matrix", mass().tolist(), "pass", options=jM),
+        Case("Mx platform only", "platform_mass_matrix", np.diag([p["mp"], p["mp"], p["Ip"]]),
+             "fail", "legs_massless", "only the platform has mass", options=jM),
+        Case("Mx point-mass links", "platform_mass_matrix", mass(values={"I1": 0, "I2": 0}),
+             "fail", "links_point_masses", options=jM),
+        Case("Mx no Ip", "platform_mass_matrix", mass(values={"Ip": 0}), "fail",
+             "platform_inertia_missing", options=jM),
+        Case("Mx with A and B swapped", "platform_mass_matrix", mass(swapped=True), "fail",
+             "jacobians_swapped", options=jM),
+        Case("Mq for Mx", "platform_mass_matrix", mass(space="actuated"), "fail", "space",
+             options=jM),
+    ]
+    cases += [
+        Case("phi_s float", "singular_angle", PHI_S, "pass"),
+        Case("phi_s numpy", "singular_angle", np.float64(PHI_S), "pass"),
+        Case("phi_s sympy Float", "singular_angle", sp.Float(PHI_S), "pass"),
+        Case("phi_s degrees", "singular_angle", float(np.degrees(PHI_S)), "fail", "degrees"),
+        Case("phi_s direction", "singular_angle", -PHI_S, "fail", "direction"),
+        Case("phi_s end of the plan", "singular_angle", -0.65, "fail", None, "not where"),
+    ]
+    return cases
+
+
+CASES = corpus()
+
+
+def in_notebook(case, qid):
+    clear()
+    check = getattr(cl.check, case.kind)
+    result = check(case.answer, MODEL, question=qid, points=2, **(case.options or {}))
+    rec = next(r for r in REGISTRY if r["question"] == qid)
+    question = Question(id=qid, kind=rec["kind"], points=float(rec["points"]),
+                        hidden=bool(rec["hidden"]), answer="answer", model=rec.get("model"),
+                        options=dict(rec.get("options") or {}), expected=None)
+    clear()
+    return result, question
+
+
+def graded(case, question):
+    data = json.loads(json.dumps(_export.encode(case.answer)))  # what crosses the wire
+    return judge(question, Exported(key="answer:" + question.id, data=data, where="check cell"))
+
+
+def test_corpus_is_large_enough():
+    assert len(CASES) >= 30 and sum(c.status != "pass" for c in CASES) >= 15
+    assert len({c.name for c in CASES}) == len(CASES)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_grade_is_the_verdict_seen(case):
+    seen, question = in_notebook(case, "q04")
+    grade = graded(case, question)
+    assert seen.status == case.status, (seen.message, seen.diagnosis)
+    assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message, seen.message)
+    assert grade.message == seen.message and grade.diagnosis == seen.diagnosis
+    assert seen.details.get("matched") == case.matched, seen.details
+    if case.status != "pass" and case.matched is not None:
+        assert seen.diagnosis, case.name
+    if case.text is not None:
+        assert case.text in f"{seen.message} {seen.diagnosis or ''}"
+    assert "Please tell your instructor" not in seen.message
