@@ -1,0 +1,167 @@
+"""Every claim of the stage-04 notebooks that a simulation or the widget could contradict.
+
+Each test reads the sentence from its cell (by id), takes the numbers it states and computes them
+again, with an independent construction where one exists (the distal lines' intersection for the
+parallel singularity, a leg's stretched length for the serial one). A sentence edited so that it
+no longer matches fails here, quoted.
+"""
+import re
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+import course_lib as cl
+from course_lib.kinematics import parallel as pk
+
+ROOT = Path(__file__).resolve().parents[1]
+TUTORIAL = "tutorials/04_parallel_platforms.ipynb"
+SOLUTION = "solutions/04_parallel_platforms.ipynb"
+pd = cl.platform_dynamics
+
+
+def text(path, cell_id):
+    nb = nbformat.read(ROOT / path, as_version=4)
+    for c in nb.cells:
+        if c.get("id") == cell_id:
+            return " ".join(c.source.split())
+    raise AssertionError(f"{path} has no cell {cell_id!r}; the claim test must follow the notebook")
+
+
+def numbers(pattern, sentence, where):
+    match = re.search(pattern, sentence)
+    assert match, f"{where}: the sentence no longer says {pattern!r}:\n{sentence}"
+    return [float(v) for v in match.groups()]
+
+
+@pytest.fixture(scope="module")
+def rrr():
+    return cl.models.three_rrr()
+
+
+@pytest.fixture(scope="module")
+def dyn(rrr):
+    return pd.dynamics(rrr)
+
+
+def concurrency_gap(g, pose):
+    """Distance from line 3 of the intersection of distal lines 1 and 2 [m]."""
+    pts = pk.leg_points(g, pose, pk.inverse_kinematics(g, pose))
+    C, B = pts["C"], pts["B"]
+    d = (B - C) / np.linalg.norm(B - C, axis=1)[:, None]
+    s = np.linalg.solve(np.column_stack([d[0], -d[1]]), C[1] - C[0])
+    X = C[0] + s[0] * d[0]
+    e = X - C[2]
+    return abs(d[2, 0] * e[1] - d[2, 1] * e[0])
+
+
+@pytest.mark.parametrize("path, cell_id", [(TUTORIAL, "t04-19"), (SOLUTION, "s04-26")])
+def test_the_rotation_meets_concurrent_distal_lines_where_the_text_says(rrr, path, cell_id):
+    sentence = text(path, cell_id)
+    (phi_s,) = numbers(r"\\varphi \\approx (-?\d\.\d+)\$? rad", sentence, f"{path} {cell_id}")
+    g = cl.models.parallel.geometry(rrr)
+    assert concurrency_gap(g, [0.0, 0.0, phi_s]) < 2e-3 * g.length      # to the digits given
+    exact = pd.singular_rotation(g)
+    assert abs(exact - phi_s) < 5e-4
+    assert concurrency_gap(g, [0.0, 0.0, exact]) < 1e-9
+    assert concurrency_gap(g, [0.0, 0.0, exact + 0.05]) > 1e-4           # not everywhere
+
+
+def test_every_pose_of_the_planned_rotation_is_reachable(rrr):
+    sentence = text(SOLUTION, "s04-22")
+    (end,) = numbers(r"to \$\\varphi = (-?\d\.\d+)\$ rad", sentence, "s04-22")
+    assert "Every pose on the way is reachable" in sentence
+    g = cl.models.parallel.geometry(rrr)
+    path = np.column_stack([np.zeros(400), np.zeros(400), np.linspace(0.0, end, 400)])
+    assert pk.inverse_kinematics(g, path).shape == (400, 3)
+
+
+def test_torques_grow_like_one_over_det_a_and_change_sign(rrr, dyn):
+    sentence = text(TUTORIAL, "t04-19")
+    assert "grow like $1/|\\det A|$" in sentence and "change sign" in sentence
+    (end,) = numbers(r"from \$0\$ to \$(-?\d\.\d+)\$ rad", sentence, "t04-19")
+    g = cl.models.parallel.geometry(rrr)
+    plan = pd.Segment([0.0, 0.0, 0.0], [0.0, 0.0, end], 1.0)
+    phi_s = pd.singular_rotation(g)
+    # the instant of the crossing, on the quintic rest-to-rest profile
+    s = np.linspace(0, 1, 200001)
+    frac = phi_s / end
+    t_s = float(np.interp(frac, s**3 * (10 - 15 * s + 6 * s * s), s))
+    gaps = np.array([1e-2, 1e-3, 1e-4])
+    before = pd.inverse_dynamics(dyn, plan, t_s - gaps)
+    after = pd.inverse_dynamics(dyn, plan, t_s + gaps)
+    for side in (before, after):
+        tau = np.abs(side.r).max(1)
+        det = np.abs([pk.singularity(g, x[6:9]).det_A for x in side.x])
+        assert tau[2] > 50 * tau[0]                          # grows without limit ...
+        product = tau * det
+        assert product.max() < 3 * product.min()            # ... like 1 / |det A|
+    assert np.all(np.sign(before.r[-1]) == -np.sign(after.r[-1]))
+
+
+def test_the_widget_says_parallel_at_the_singular_angle_and_regular_before(rrr):
+    sentence = text(TUTORIAL, "t04-17")
+    (pct,) = numbers(r"within (\d+) %", sentence, "t04-17")
+    (phi,) = numbers(r"towards \$(-?\d\.\d+)\$ rad", sentence, "t04-17")
+    ex = cl.viz.platform.PoseExplorer(rrr)
+    assert ex.singularity.tolerance == pytest.approx(pct / 100)
+    ex.controls["phi"].value = round(pd.singular_rotation(cl.models.parallel.geometry(rrr)), 3)
+    assert ex.singularity.kind == "parallel"
+    assert abs(ex.controls["phi"].value - phi) < 0.01
+    ex.controls["phi"].value = phi + 0.2
+    assert ex.singularity.kind == "none"
+
+
+def test_tracking_stays_within_the_stated_error_of_the_circle(rrr, dyn):
+    sentence = text(TUTORIAL, "t04-21")
+    where = "t04-21"
+    (light,) = numbers(r"platform is (\d+) % too light", sentence, where)
+    (inside,) = numbers(r"starts (\d+) cm inside", sentence, where)
+    radius, period = numbers(r"circle of (\d+) cm radius in (\d+) s", sentence, where)
+    after, bound = numbers(r"after (\d\.\d) s it stays within (\d+) mm", sentence, where)
+    kp, kd = numbers(r"k_p = (\d+).*?k_d = (\d+)", sentence, where)
+    circle = pd.Circle(center=(0.0, 0.0), radius=radius / 100, period=period)
+    mp = rrr.defaults()["mp"]
+    ctrl = pd.computed_torque(dyn, circle, kp=kp, p=dyn.params(mp=(1 - light / 100) * mp))
+    assert ctrl.kd == pytest.approx(kd)
+    t = np.linspace(0.0, period, 201)
+    run = dyn.simulate([(radius - inside) / 100, 0.0, 0.0], (0.0, period), inputs=ctrl, t_eval=t,
+                       rtol=1e-8, atol=1e-10)
+    want = np.array([circle(tk)[0] for tk in t])
+    err = np.hypot(*(run.q[:, 6:8] - want[:, :2]).T)
+    assert err[0] == pytest.approx(inside / 100, abs=1e-9)
+    assert err[t >= after].max() < bound / 1000
+    assert err[t < 0.1].max() > bound / 1000                   # the transient is real
+
+
+def test_the_default_3prr_meets_a_serial_singularity_on_the_circle():
+    sentence = text(TUTORIAL, "t04-21")
+    (radius,) = numbers(r"the same (\d+) cm circle", sentence, "t04-21")
+    px, py = numbers(r"at \$\((-?\d+), (-?\d\.\d+)\)\$", sentence, "t04-21")
+    assert radius == 5 and np.hypot(px, py) == pytest.approx(radius / 100)
+    g = cl.models.parallel.geometry(cl.models.three_prr())
+    s = pk.singularity(g, [px, py, 0.0], tol=1e-3)
+    assert s.kind in ("serial", "combined")
+    assert pk.singularity(g, [0.0, radius / 100, 0.0]).kind == "none"
+
+
+@pytest.mark.parametrize("path, cell_id, pattern", [
+    (TUTORIAL, "t04-09", r"at most \*\*(\w+)\*\* assembly modes"),
+    (SOLUTION, "s04-11", r"in up to (\w+) \*assembly modes\*")])
+def test_at_most_six_assembly_modes(rrr, path, cell_id, pattern):
+    match = re.search(pattern, text(path, cell_id))
+    assert match and match.group(1) == "six", text(path, cell_id)
+    g = cl.models.parallel.geometry(rrr)
+    rng = np.random.default_rng(7)
+    counts = []
+    while len(counts) < 20:
+        pose = [*rng.uniform(-0.08, 0.08, 2), rng.uniform(-0.5, 0.5)]
+        try:
+            q = pk.inverse_kinematics(g, pose)
+        except pk.UnreachablePoseError:
+            continue
+        fk = pk.forward_kinematics(g, q)
+        assert fk.count <= 6
+        counts.append(fk.count)
+    assert max(counts) >= 2
