@@ -24,7 +24,7 @@ import sympy as sp
 
 import course_lib as cl
 from course_lib.check import REGISTRY, clear
-from course_lib.check.platform import mass_matrix_reference
+from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
 from course_lib.grading import _export
 from course_lib.grading.assignment import Question

@@ -12,7 +12,7 @@ import sympy.physics.mechanics as me
 
 import course_lib as cl
 from course_lib.check import verdict
-from course_lib.check.platform import mass_matrix_reference
+from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
 from course_lib.models import parallel
 from course_lib.models.mutations import PROVIDERS, _provider_of

@@ -465,6 +465,7 @@ KINDS = {
 }
 # parallel platforms (stage 04)
 from . import platform as _platform  # noqa: E402 - the stage's judges, registered in this block
+from . import platform_dynamics as _platform_dyn  # noqa: E402
 KINDS.update({
     "leg_inverse_kinematics": Kind(
         "leg_inverse_kinematics", "inverse kinematics", _platform.judge_leg_ik,
@@ -474,15 +475,15 @@ KINDS.update({
         "platform_jacobian", "Jacobian", _platform.judge_jacobian, prefix="J",
         options=_platform.OPTIONS["platform_jacobian"], doc=_platform.DOCS["platform_jacobian"]),
     "platform_mass_matrix": Kind(
-        "platform_mass_matrix", "reduced mass matrix", _platform.judge_mass_matrix, prefix="M",
-        options=_platform.OPTIONS["platform_mass_matrix"],
-        doc=_platform.DOCS["platform_mass_matrix"]),
+        "platform_mass_matrix", "reduced mass matrix", _platform_dyn.judge_mass_matrix,
+        prefix="M", options=_platform.OPTIONS["platform_mass_matrix"],
+        doc=_platform_dyn.DOCS["platform_mass_matrix"]),
     "leg_closure": Kind(
         "leg_closure", "loop closure", _platform.judge_leg_closure,
         options=_platform.OPTIONS["leg_closure"], doc=_platform.DOCS["leg_closure"]),
     "singular_angle": Kind(
-        "singular_angle", "singular angle", _platform.judge_singular_angle,
-        options=_platform.OPTIONS["singular_angle"], doc=_platform.DOCS["singular_angle"]),
+        "singular_angle", "singular angle", _platform_dyn.judge_singular_angle,
+        options=_platform.OPTIONS["singular_angle"], doc=_platform_dyn.DOCS["singular_angle"]),
 })
 # end parallel platforms (stage 04)
 for _kind in KINDS.values():

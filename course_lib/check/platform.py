@@ -24,6 +24,9 @@ and ``three_rpr``:
   reference is the full-coordinate mass matrix of the model's Kane equations reduced by the
   velocity map of :func:`course_lib.models.parallel.state`.
 
+The mass matrix and the singular angle (the dynamics questions) are judged in
+:mod:`.platform_dynamics`, on the samples and readers of this module.
+
 The mistakes are those of :mod:`course_lib.models.mutations.parallel_platform` (the provider
 ``parallel_platform``): kinematic ones recomputed from :mod:`course_lib.kinematics.parallel`,
 mass ones by the parameter substitutions of its mutations. Written here rather than through
@@ -38,15 +41,13 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from ..models.mutations.parallel_platform import kinematic_mistakes, platform_mutations
+from ..models.mutations.parallel_platform import kinematic_mistakes
 from .compare import compile_answer
-from .evaluate import Program
 from .normalize import AnswerError, residual, to_table, unknown_message
 from .result import make_result
 
-__all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_mass_matrix",
-           "judge_singular_angle", "judge_leg_closure",
-           "mass_matrix_reference", "DOCS", "OPTIONS"]
+__all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_leg_closure", "DOCS",
+           "OPTIONS"]
 
 _SEED = 404            # the same samples in the notebook and in the grader
 _POSES = 12            # poses per parameter set
@@ -545,175 +546,6 @@ def judge_jacobian(kind, answer, ref, opts, meta):
                        details=details)
 
 
-# --- the mass matrix reduced to the platform pose -------------------------------------------
-def _speed_map(model, pose, mode, values, *, swapped=False):
-    """E (9, 3): all nine rates u = E x' for a platform twist x' (the velocity map)."""
-    from ..models import parallel
-    g = parallel.geometry(model, values)
-    q = _kin().inverse_kinematics(g, pose, mode=mode)
-    jac = _kin().jacobians(g, pose, q)
-    K = jac.J if swapped else jac.inverse          # q' = K x'
-    cols = [parallel.leg_speeds(g, pose, q, e, K @ e) for e in np.eye(3)]
-    return np.column_stack(cols), q
-
-
-def _full_mass(ref):
-    """The compiled 9 x 9 mass matrix of the model's equations in all rates u."""
-    def build():
-        M = ref.model.eom.augmented.mass_matrix
-        return Program(list(M))
-    return ref.memo("platform full mass matrix", build)
-
-
-def mass_matrix_reference(ref, *, pose, mode, space="platform", values=None, swapped=False):
-    """The reduced mass matrix (3, 3) at a pose: ``E^T M E``, or in the actuated rates.
-
-    Examples
-    --------
-    >>> import numpy as np, course_lib as cl
-    >>> from course_lib.check.reference import reference
-    >>> Mx = mass_matrix_reference(reference(cl.models.three_rrr()), pose=[0, 0, 0],
-    ...                            mode=(1, 1, 1))
-    >>> bool(np.allclose(Mx, Mx.T)), bool(np.all(np.linalg.eigvalsh(Mx) > 0))
-    (True, True)
-    """
-    from ..models import parallel
-    model = ref.model
-    values = dict(model.defaults(), **(values or {}))
-    pose = np.asarray(pose, dtype=float)
-    E, q = _speed_map(model, pose, tuple(mode), values, swapped=swapped)
-    g = parallel.geometry(model, values)
-    pts = _kin().leg_points(g, pose, q)
-    e = pts["B"] - pts["C"]
-    psi = np.arctan2(e[:, 1], e[:, 0])
-    env = {k: np.array([float(v)]) for k, v in values.items()}
-    names = [str(c).split("(")[0] for c in model.q]
-    for n, v in zip(names, [*q, *psi, *pose], strict=True):
-        env[n] = np.array([float(v)])
-    M9 = _full_mass(ref).run(env, magnitudes=False)[0].real.reshape(9, 9)
-    Mx = E.T @ M9 @ E
-    if space == "actuated":
-        J = _kin().jacobians(g, pose, q).J
-        return J.T @ Mx @ J
-    return Mx
-
-
-def judge_mass_matrix(kind, answer, ref, opts, meta):
-    """The judge of ``platform_mass_matrix``: 3 x 3 numbers at the stated pose."""
-    to_table(answer, "your mass matrix")
-    model = _platform_model(ref)
-    space = _choice(opts, "space", {"platform": "M_x, in x', y', phi'",
-                                    "actuated": "M_q, in the actuated rates"})
-    tol = float(opts["tol"])
-    try:
-        pose = np.asarray(opts["pose"], dtype=float).reshape(3)
-        mode = tuple(int(m) for m in opts["mode"])
-        reference_at = lambda **kw: mass_matrix_reference(  # noqa: E731
-            ref, pose=pose, mode=mode, **{"space": space, **kw})
-        R = reference_at()
-    except (TypeError, ValueError) as err:
-        raise AnswerError("invalid", f"the question's pose or working mode is not one the "
-                                     f"platform can take ({err}); this is a problem in the "
-                                     "question itself.") from None
-    from ..models import parallel
-    g = parallel.geometry(model)
-    q = _kin().inverse_kinematics(g, pose, mode=mode)
-    one = Case(model.defaults(), g, pose[None], q[None], np.array([mode]))
-    env = one.env(model)
-    rates = "x', y', phi'" if space == "platform" else ", ".join(f"{n}'" for n in
-                                                                  _joint_names(model))
-    prog = _program(answer, (3, 3), "mass matrix", list(env), (),
-                    {"layout": f"one row and one column per rate: {rates}", "forbidden": ""})
-    S = _run(prog, [env], "mass matrix").reshape(3, 3)
-    scale = np.abs(R).max()
-    details = {"space": space, "pose": pose.tolist(), "mode": list(mode)}
-    close = lambda X: np.abs(S - X) <= tol * scale + 1e-15  # noqa: E731
-    if close(R).all():
-        return make_result("pass", "correct.", meta, equivalent=True, details=details)
-    wrong = [tuple(w) for w in np.argwhere(~close(R))]
-    which = ("every entry differs" if len(wrong) == 9 else
-             f"{'entries' if len(wrong) > 1 else 'entry'} "
-             f"{', '.join(f'M[{i}, {j}]' for i, j in wrong)} "
-             f"differ{'' if len(wrong) > 1 else 's'}")
-    message = (f"your mass matrix is not the model's at this pose: {which} (largest difference "
-               f"{np.abs(S - R).max():.4g} against entries up to {scale:.4g}).")
-    diagnosis = None
-    if opts["diagnose"]:
-        candidates = [(m.key, f"Your mass matrix matches the model in which {m.title}. "
-                              f"{m.explanation}",
-                       reference_at(values={k: float(v) for k, v in m.subs.items()}))
-                      for m in platform_mutations(None, model)]
-        other = "actuated" if space == "platform" else "platform"
-        candidates.append((
-            "space", f"Your matrix is the mass matrix in the {other} rates; the question asks "
-                     f"for it in the {space} rates ({rates}). The two are related by "
-                     "x' = J q' (J = A^-1 B): M_q = J^T M_x J.",
-            reference_at(space=other)))
-        for mistake in kinematic_mistakes(kind.name, g.actuator):
-            candidates.append((mistake.key, f"Your mass matrix matches the one built with "
-                                            f"{mistake.title}. {mistake.explanation}",
-                               reference_at(swapped=True)))
-        for key, text, alt in candidates:
-            if close(alt).all():
-                details["matched"] = key
-                diagnosis = text
-                break
-    return make_result("fail", message, meta, wrong=wrong, diagnosis=diagnosis,
-                       details=details)
-
-
-# --- the angle of a parallel singularity ---------------------------------------------------
-def _number(answer):
-    table = to_table(answer, "your angle")
-    if table.shape != (1, 1):
-        raise AnswerError("invalid", f"your angle is one number (in rad); yours is "
-                                     f"{table.container}.")
-    value = table.entries[0]
-    if getattr(value, "free_symbols", None):
-        raise AnswerError("invalid", f"your angle is one number (in rad), but it contains "
-                                     f"{', '.join(sorted(map(str, value.free_symbols)))}.")
-    try:
-        number = complex(value)
-    except (TypeError, ValueError):
-        raise AnswerError("invalid", "your angle is not a number.") from None
-    if number.imag or not np.isfinite(number.real):
-        raise AnswerError("invalid", f"your angle is {value}, not a finite real number.")
-    return number.real
-
-
-def judge_singular_angle(kind, answer, ref, opts, meta):
-    """The judge of ``singular_angle``: where turning the platform meets ``det A = 0``."""
-    from ..models import parallel
-    from ..platform_dynamics import PlatformDynamicsError, singular_rotation
-    value, tol = _number(answer), float(opts["tol"])
-    model = _platform_model(ref)
-    try:
-        start = np.asarray(opts["start"], dtype=float).reshape(3)
-        mode = tuple(int(m) for m in opts["mode"])
-        expected = singular_rotation(parallel.geometry(model), start, mode=mode)
-    except (TypeError, ValueError, PlatformDynamicsError) as err:
-        raise AnswerError("invalid", f"the question's start pose or working mode has no "
-                                     f"parallel singularity to find ({err}); this is a problem "
-                                     "in the question itself.") from None
-    details = {"start": start.tolist(), "mode": list(mode), "tol": tol}
-    if abs(value - expected) <= tol:
-        return make_result("pass", "correct.", meta, equivalent=True, details=details)
-    message = (f"your angle ({value:.6g} rad) is not where this rotation meets the parallel "
-               f"singularity: it is off by more than {tol:g} rad.")
-    diagnosis = None
-    if opts["diagnose"]:
-        if abs(value - np.degrees(expected)) <= np.degrees(tol):
-            details["matched"] = "degrees"
-            diagnosis = ("Your value is the right angle in degrees; give it in radians (the "
-                         "unit of phi).")
-        elif abs(value + expected - 2 * start[2]) <= tol:
-            details["matched"] = "direction"
-            diagnosis = ("Your value has the right size but the wrong direction of rotation "
-                         "from the start: look at the sign of phi where det A changes sign.")
-    return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
-                       details=details)
-
-
 # --- the docstrings of the public checks ----------------------------------------------------
 DOCS = {}
 DOCS["leg_inverse_kinematics"] = """Check one leg's inverse kinematics: the actuated joint of leg
@@ -791,50 +623,6 @@ DOCS["platform_jacobian"] = """Check a Jacobian of the velocity constraints ``A 
     ... # doctest: +NORMALIZE_WHITESPACE
     correct: with the other sign convention: your B is df/dq, as in A x' + B q' = 0 (the library
     writes A x' = B q', B = -df/dq).
-    """
-
-DOCS["platform_mass_matrix"] = """Check the mass matrix of a platform reduced to 3 rates, as
-    numbers at a pose.
-
-    ``space="platform"``: ``M_x`` with ``T = x'^T M_x x' / 2`` (x' = (x', y', phi'), the whole
-    mechanism: platform and legs); ``space="actuated"``: ``M_q`` in the actuated rates. At the
-    ``pose`` and working ``mode`` given, default parameter values (symbols in the answer are
-    evaluated there). Diagnoses the legs left out, links as point masses, the platform's inertia
-    left out, A and B swapped in the velocity map, the other space.
-
-    Parameters
-    ----------
-    answer : 3x3 numbers (array, Matrix, nested list)
-    model : Model
-    pose : (x, y, phi), keyword-only
-        Default (0.02, 0.01, 0.2).
-    mode : three ints, keyword-only
-        Working mode, default (1, 1, 1).
-    space : {"platform", "actuated"}, keyword-only
-
-    Examples
-    --------
-    >>> import numpy as np, course_lib as cl
-    >>> model = cl.models.three_rrr()
-    >>> p = model.defaults()
-    >>> r = platform_mass_matrix(np.diag([p["mp"], p["mp"], p["Ip"]]), model)
-    >>> r.status, r.details["matched"]
-    ('fail', 'legs_massless')
-    """
-
-DOCS["singular_angle"] = """Check the platform angle [rad] at which turning the platform about
-    its start position meets a parallel singularity (``det A = 0``: the torques blow up there).
-
-    ``start`` is the pose the rotation starts from (its x, y are kept), ``mode`` the working
-    mode; ``tol`` (1e-3 rad) the tolerance. Diagnoses degrees for radians and the wrong direction.
-
-    Examples
-    --------
-    >>> import course_lib as cl
-    >>> singular_angle(-0.5054, cl.models.three_rrr()).status
-    'pass'
-    >>> singular_angle(-28.96, cl.models.three_rrr()).diagnosis
-    'Your value is the right angle in degrees; give it in radians (the unit of phi).'
     """
 
 DOCS["leg_closure"] = """Check the loop closure of one leg of a platform: one expression (a
