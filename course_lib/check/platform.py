@@ -70,6 +70,12 @@ def _kin():
     return parallel
 
 
+def _begin(answer, ref, what):
+    """The answer's form read first (text and the like say so on any model), then the model."""
+    to_table(answer, f"your {what}")
+    return _platform_model(ref)
+
+
 def _platform_model(ref):
     from ..models import parallel
     model = ref.model
@@ -298,8 +304,7 @@ def _first_diagnosis(kind, found, close, noun):
 
 def judge_leg_ik(kind, answer, ref, opts, meta):
     """The judge of ``leg_inverse_kinematics``: one joint value against the leg's IK."""
-    to_table(answer, "your joint value")          # the answer's form first, then the model
-    model = _platform_model(ref)
+    model = _begin(answer, ref, "joint value")
     leg, mode, tol = opts["leg"], opts["mode"], float(opts["tol"])
     if leg not in (1, 2, 3):
         raise AnswerError("invalid", f"leg must be 1, 2 or 3; got {leg!r}.")
@@ -384,8 +389,7 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
         # |B - C|**2 = L2**2, or the loop's two components as equations: lhs - rhs = 0
         answer = [residual(a) for a in answer] if isinstance(answer, (list, tuple)) else \
             residual(answer)
-    to_table(answer, "your loop closure")
-    model = _platform_model(ref)
+    model = _begin(answer, ref, "loop closure")
     leg, tol = opts["leg"], float(opts["tol"])
     if leg not in (1, 2, 3):
         raise AnswerError("invalid", f"leg must be 1, 2 or 3; got {leg!r}.")
@@ -501,8 +505,7 @@ def _convention(factors, matrix, architecture):
 
 def judge_jacobian(kind, answer, ref, opts, meta):
     """The judge of ``platform_jacobian``: A or B of ``A x' = B q'``, rows up to a factor."""
-    to_table(answer, "your Jacobian")
-    model = _platform_model(ref)
+    model = _begin(answer, ref, "Jacobian")
     matrix = _choice(opts, "matrix", {"A": "the Jacobian of the platform pose",
                                       "B": "of the actuated joints"})
     tol = float(opts["tol"])

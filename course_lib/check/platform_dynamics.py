@@ -15,7 +15,7 @@ import numpy as np
 from ..models.mutations.parallel_platform import kinematic_mistakes, platform_mutations
 from .evaluate import Program
 from .normalize import AnswerError, to_table
-from .platform import Case, _choice, _joint_names, _kin, _platform_model, _program, _run
+from .platform import Case, _begin, _choice, _joint_names, _kin, _platform_model, _program, _run
 from .result import make_result
 
 __all__ = ["judge_mass_matrix", "judge_singular_angle", "mass_matrix_reference", "DOCS"]
@@ -78,8 +78,7 @@ def mass_matrix_reference(ref, *, pose, mode, space="platform", values=None, swa
 
 def judge_mass_matrix(kind, answer, ref, opts, meta):
     """The judge of ``platform_mass_matrix``: 3 x 3 numbers at the stated pose."""
-    to_table(answer, "your mass matrix")
-    model = _platform_model(ref)
+    model = _begin(answer, ref, "mass matrix")
     space = _choice(opts, "space", {"platform": "M_x, in x', y', phi'",
                                     "actuated": "M_q, in the actuated rates"})
     tol = float(opts["tol"])
