@@ -62,3 +62,21 @@ def closure_forms(i=0, *, rotated=True):
     e = Bp - sp.Matrix(A_PTS[i]) - L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
     return {"squared": e.dot(e) - L2**2, "distance": sp.sqrt(e.dot(e)) - L2,
             "vector": e - L2 * sp.Matrix([sp.cos(PSI[i]), sp.sin(PSI[i])])}
+
+
+ALPHA = sp.symbols("alpha1:4")
+RHO = sp.symbols("rho1:4")
+
+
+def slider_travel(i=0, *, mode=1, rotated=True):
+    """rho_i of the 3-PRR by hand: |B_i - (A_i + rho u_i)| = L2 is a quadratic in rho; mode +1
+    takes the root farther along the guide u_i = (cos alpha_i, sin alpha_i)."""
+    u = sp.Matrix([sp.cos(ALPHA[i]), sp.sin(ALPHA[i])])
+    d = platform_joint(i, rotated=rotated) - sp.Matrix(A_PTS[i])
+    return d.dot(u) + mode * sp.sqrt(d.dot(u)**2 - d.dot(d) + L2**2)
+
+
+def slider_B():
+    """B of the 3-PRR: -df_i/drho_i of f_i = |B_i - C_i| - L2, i.e. n_i . u_i (n_i the link's
+    direction at angle psi_i)."""
+    return sp.diag(*[sp.cos(PSI[i] - ALPHA[i]) for i in range(3)])

@@ -31,9 +31,10 @@ from course_lib.grading.assignment import Question
 from course_lib.grading.execute import Exported
 from course_lib.grading.verdict import judge
 from stage04_answers import (L1, L2, closure_forms, jacobian_rows, leg_angle,  # tests/ on sys.path
-                             leg_angle_acos_form)
+                             leg_angle_acos_form, slider_B, slider_travel)
 
 MODEL = cl.models.three_rrr()
+PRR = cl.models.three_prr()
 POSE = [0.02, 0.01, 0.2]
 PHI_S = -0.50536051
 
@@ -47,6 +48,7 @@ class Case:
     matched: str | None = None
     text: str | None = None
     options: dict | None = None
+    model: object = None          # the 3-RRR unless given
 
 
 def dynamic(expr):
@@ -150,6 +152,16 @@ def corpus():
         Case("phi_s direction", "singular_angle", -PHI_S, "fail", "direction"),
         Case("phi_s end of the plan", "singular_angle", -0.65, "fail", None, "not where"),
     ]
+    cases += [
+        Case("3-PRR slider far", "leg_inverse_kinematics", slider_travel(), "pass", model=PRR),
+        Case("3-PRR slider near for far", "leg_inverse_kinematics", slider_travel(mode=-1), "fail",
+             "working_mode", "slider nearer", model=PRR),
+        Case("3-PRR slider unrotated", "leg_inverse_kinematics", slider_travel(rotated=False),
+             "fail", "offset_unrotated", model=PRR),
+        Case("3-PRR B", "platform_jacobian", slider_B(), "pass", options=jB, model=PRR),
+        Case("3-PRR B other sign", "platform_jacobian", -slider_B(), "pass", text="df/dq",
+             options=jB, model=PRR),
+    ]
     return cases
 
 
@@ -159,7 +171,8 @@ CASES = corpus()
 def in_notebook(case, qid):
     clear()
     check = getattr(cl.check, case.kind)
-    result = check(case.answer, MODEL, question=qid, points=2, **(case.options or {}))
+    result = check(case.answer, case.model or MODEL, question=qid, points=2,
+                   **(case.options or {}))
     rec = next(r for r in REGISTRY if r["question"] == qid)
     question = Question(id=qid, kind=rec["kind"], points=float(rec["points"]),
                         hidden=bool(rec["hidden"]), answer="answer", model=rec.get("model"),
