@@ -10,6 +10,8 @@
 * :mod:`~course_lib.viz.printing` -- :func:`init_printing`: equations typeset with dotted rates;
 * :mod:`~course_lib.viz.spatial` -- :func:`draw3d` and :func:`animate3d`, spatial mechanisms (the
   Furuta pendulum) on 3-D axes.
+* :mod:`~course_lib.viz.platform` -- the parallel platforms drawn, animated along a path, and a
+  pose widget with the singularity indicator (stage 04).
 
 Use as ``cl.viz.animate(model, result)``.
 """
@@ -20,10 +22,12 @@ from .plots import (new_axes, plot_coordinates, plot_energy, plot_error_vs_cpu, 
 from .printing import init_printing, latex
 from .spatial import Spatial, animate3d, draw3d
 from .widgets import Explorer
+from . import platform  # stage 04: cl.viz.platform.draw_platform, animate_platform, ...
 
 __all__ = ["animate", "Drawing", "drawing", "sketch", "Sketch", "Explorer", "new_axes", "plot_coordinates",
            "plot_energy", "plot_outputs", "plot_runs", "plot_error_vs_cpu", "init_printing",
            "latex",
            "Spatial",
            "draw3d",
-           "animate3d"]
+           "animate3d",
+           "platform"]

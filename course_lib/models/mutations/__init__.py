@@ -55,6 +55,7 @@ from .core import (
     _trig_mutations,
 )
 from .spatial import spatial_mutations
+from .parallel_platform import FAMILIES, platform_mutations
 
 __all__ = ["Mutation", "catalogue", "combine", "providers", "KINDS", "PROVIDERS"]
 
@@ -78,7 +79,7 @@ PROVIDERS = {
                              "inertia_axes_swapped", "sin2_cos2_swapped", "back_emf_missing")},
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
                     "families": ()},
-    "parallel_platform": {"about": "a platform carried by several legs", "families": ()},
+    "parallel_platform": {"about": "a platform carried by several legs", "families": FAMILIES},
     "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": ()},
 }
 _PROVIDER_OF = {family: name for name, entry in PROVIDERS.items() for family in entry["families"]}
@@ -146,6 +147,7 @@ def catalogue(model) -> tuple:
     out += _sign_and_load_mutations(W, model.eom, model)
     out += _trig_mutations(W, angles)
     out += _order_mutations(W)
+    out += platform_mutations(W, model)
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)
