@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import difflib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -463,6 +463,12 @@ KINDS = {
         options={"rtol": RTOL, "atol": ATOL, "symbols": [], "domain": {}, "confirm": "auto",
                  "timeout": 1.0}),
 }
+# closed loop (stage 03)
+from .closed_loop import DOCS as _LOOP_DOCS, jacobian_judge, loop_kinds  # noqa: E402
+KINDS["constraint_jacobian"] = replace(KINDS["constraint_jacobian"],
+                                       judge=jacobian_judge(judge_constraint_jacobian))
+KINDS.update(loop_kinds(Kind, _LOOP_DOCS))
+# end closed loop (stage 03)
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 

@@ -46,6 +46,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from .base import KINDS, Mutation, _angles, _subs, _Words, combine
+from .closed_loop import FAMILIES as CLOSED_LOOP_FAMILIES, closed_loop_mutations
 from .chain import _all_links, _angle_convention, _gravity_mutations, _inertia_mutations
 from .core import (_coriolis_mutations, _energy_mutations, _order_mutations,
                    _sign_and_load_mutations, _trig_mutations)
@@ -70,7 +71,7 @@ PROVIDERS = {
     "spatial": {"about": "bodies turning about more than one axis (full inertia tensors)",
                 "families": ("products_of_inertia_missing",)},
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
-                    "families": ()},
+                    "families": CLOSED_LOOP_FAMILIES},
     "parallel_platform": {"about": "a platform carried by several legs", "families": ()},
     "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": ()},
 }
@@ -136,6 +137,8 @@ def catalogue(model) -> tuple:
     out += _sign_and_load_mutations(W, model.eom, model)
     out += _trig_mutations(W, angles)
     out += _order_mutations(W)
+    if "closed_loop" in providers(model):
+        out += closed_loop_mutations(model, W)
     active = set(providers(model))
     normalised = []
     for mut in out:

@@ -1,0 +1,762 @@
+"""Checks of what students derive for a closed kinematic loop (stage 03, the four-bar).
+
+A four-bar's ``eom.q`` holds all three angles, but only configurations that close the loop are
+physical: a reduced inertia written with the help of the loop closure, or a torque that uses the
+coupler's angle, is right *on* the loop and anything off it. So every check here evaluates at
+sample points that satisfy the loop closure: the crank angle drawn inside the crank's range, the
+coupler and rocker angles from the closed-form position analysis
+(:func:`course_lib.kinematics.four_bar.position`), half the points on each assembly branch, the
+rates and accelerations of the dependent angles from the velocity and acceleration analysis
+(:class:`ClosedLoopReference`). The kinds:
+
+==========================  ===================================================================
+kind                        the answer and how it is judged
+==========================  ===================================================================
+``loop_closure``            the loop-closure equations ``phi(q) = 0``: any equivalent set (other
+                            sign, scaled, reordered, x/y swapped, even multiplied by a nonzero
+                            function) passes; judged by the residuals at closed configurations
+                            and by the row space of their Jacobian there, never by expression
+                            equality. Wrong loop orientations are diagnosed.
+``augmented_mass_matrix``   the 3 x 3 mass matrix of the open tree (loop cut at B), all three
+                            angles: the M of ``M q'' = forcing + J^T lambda``
+``reduced_mass_matrix``     the 1 x 1 configuration-dependent inertia about the crank angle
+``pin_force``               a pin force (``model.outputs``, e.g. ``F_A_x``) on the motion, the
+                            multipliers ``lambda1, lambda2`` allowed in it; the force of the
+                            other link (action-reaction) and the force at another pin diagnosed
+``crank_torque``            the inverse-dynamics crank torque for a prescribed crank motion, in
+                            the angles, rates and accelerations (any of the three)
+``loop_quantity``           a number: the holding torque, the crank torque of a sine-wave crank
+                            motion, the loop gap of the faulty "all angles free" integration;
+                            the wrong assembly branch diagnosed
+==========================  ===================================================================
+
+The existing ``constraint_jacobian`` kind (:mod:`.derived`) is wrapped for closed-loop models so
+that its diagnosis of a transposed answer, and of a loop traversed the wrong way, are the
+closed-loop provider's (:mod:`course_lib.models.mutations.closed_loop`).
+
+Why by hand: no library judges "the same constraint manifold" from a student's expressions;
+the rank test of the Jacobian row space is a few lines of NumPy (SVD) on the library's own
+kinematics.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import replace
+
+import numpy as np
+import sympy as sp
+
+from ..kinematics import four_bar as kin
+from .compare import close, compile_answer
+from .derived import constraint_jacobian_at
+from .diagnose import describe_match, join
+from .normalize import AnswerError, check_names, to_table
+from .questions import forbidden_names, judge_entries, read_answer
+from .reference import Reference, model_key
+from .result import make_result
+
+__all__ = ["ClosedLoopReference", "closed_reference", "closure_env", "loop_kinds",
+           "LOOP_QUANTITIES"]
+
+_BRANCHES = ("open", "crossed")
+_LENGTHS = ("L0", "L1", "L2", "L3")
+_FD = 1e-6  # central difference step for the student's Jacobian (rank only)
+
+
+# --- sample points on the loop ------------------------------------------------------------------
+def _geometry(env, k):
+    return kin.FourBarGeometry(*(float(env[n][k]) for n in _LENGTHS))
+
+
+def closure_env(ref, env, *, seed=0):
+    """``env`` moved onto the loop: positions, rates and accelerations that close it.
+
+    The crank angle is drawn in the crank's range (15 % to 85 % of it, away from the toggle
+    positions), the sample points alternate between the open and the crossed branch, and the
+    dependent rates and accelerations follow from the crank's (a prescribed crank motion).
+    Also stores ``"_ratio"`` (N, 3), ``dq/dtheta1``, and ``"_bias"`` (N, 3), the accelerations at
+    ``theta1'' = 0``, for :class:`ClosedLoopReference`.
+    """
+    missing = [n for n in _LENGTHS if n not in env]
+    if missing or len(ref.q) != 3:
+        raise AnswerError("invalid", "this check knows the four-bar's loop (parameters L0..L3, "
+                                     "three angles); this model is not one, tell your "
+                                     "instructor.")
+    env = dict(env)
+    N = len(env[_LENGTHS[0]])
+    rng = np.random.default_rng([seed, 3031])
+    frac, side = rng.uniform(0.15, 0.85, N), np.where(rng.random(N) < 0.5, -1.0, 1.0)
+    r1 = env.get(ref.rates[0], rng.uniform(1, 3, N))
+    a1 = env.get(ref.accelerations[0], rng.uniform(1, 3, N))
+    q, u, a, ratio, bias = (np.empty((N, 3)) for _ in range(5))
+    for k in range(N):
+        geo = _geometry(env, k)
+        lo, hi = kin.crank_range(geo)
+        pos = kin.position(geo, side[k] * (lo + frac[k] * (hi - lo)), branch=_BRANCHES[k % 2])
+        vel = kin.velocity(geo, pos, r1[k])
+        q[k], u[k] = pos.angles, vel.rates
+        a[k] = kin.acceleration(geo, pos, vel, a1[k]).accelerations
+        ratio[k] = kin.velocity(geo, pos, 1.0).rates
+        bias[k] = kin.acceleration(geo, pos, vel, 0.0).accelerations
+    for j, name in enumerate(ref.q):
+        env[name] = q[:, j]
+    for names, values in ((ref.rates, u), (ref.accelerations, a)):
+        for j, name in enumerate(names):
+            env[name] = values[:, j]
+    env["_ratio"], env["_bias"] = ratio, bias
+    return env
+
+
+def _augmented_model(model):
+    """A copy of ``model`` whose ``eom`` is the open tree of the augmented form (3 speeds)."""
+    def build():
+        from ..eom import EOM
+        eom = model.eom
+        aug = eom.augmented
+        view = copy.copy(model)
+        view._eom = EOM(aug.mass_matrix, aug.forcing, aug.q, aug.u, qdot=aug.qdot,
+                        inputs=aug.inputs, parameters=list(eom.parameters),
+                        kinetic_energy=eom.kinetic_energy,
+                        potential_energy=eom.potential_energy, name=f"{model.name}, open tree")
+        view.__dict__.pop("_check_reference_key", None)
+        return view
+    cache = model.derived.setdefault("_closed_loop_views", {})
+    if "augmented" not in cache:
+        cache["augmented"] = build()
+    return cache["augmented"]
+
+
+class ClosedLoopReference(Reference):
+    """A :class:`~course_lib.check.reference.Reference` whose sample points close the loop.
+
+    ``form="reduced"``: the model's reduced equations (speed ``theta1'``); ``"augmented"``: the
+    open tree (all three speeds, the M of the multiplier form), the crank motion prescribed;
+    ``"motion"``: the augmented form on the model's motion (the crank acceleration from the
+    equations at the sampled torque) with the multipliers ``lambda1, lambda2`` at the points.
+    """
+
+    def __init__(self, model, *, form):
+        super().__init__(model if form == "reduced" else _augmented_model(model))
+        self.form = form
+        self.env = closure_env(self, self.env, seed=self.seed)
+        if form == "motion":
+            self._on_motion(self.env)
+            self.names = self.names | {"lambda1", "lambda2"}
+
+    def _on_motion(self, env):
+        s, b = env["_ratio"], env["_bias"]
+        base = {**env, **{n: b[:, j] for j, n in enumerate(self.accelerations)}}
+        M, F = self.M(base), self.F(base)
+        Mb = np.einsum("ijn,nj->in", M, b)
+        Ms = np.einsum("ijn,nj->in", M, s)
+        alpha = np.einsum("ni,in->n", s, F - Mb) / np.einsum("ni,in->n", s, Ms)
+        acc = b + s * alpha[:, None]
+        for j, n in enumerate(self.accelerations):
+            env[n] = acc[:, j]
+        J = constraint_jacobian_at(self, {}, env).reshape(2, 3, -1)
+        rhs = np.einsum("ijn,nj->in", M, acc) - F
+        lam = np.array([np.linalg.lstsq(J[:, :, k].T, rhs[:, k], rcond=None)[0]
+                        for k in range(J.shape[-1])])
+        env["lambda1"], env["lambda2"] = lam[:, 0], lam[:, 1]
+
+    def q_resampled(self):
+        return self.memo("q-resampled env", lambda: closure_env(self, self.env,
+                                                                  seed=self.seed + 31337))
+
+
+_CLOSED: dict = {}
+
+
+def closed_reference(model, form="reduced") -> ClosedLoopReference:
+    """The cached :class:`ClosedLoopReference` of ``model`` (by :func:`model_key` and form).
+
+    Examples
+    --------
+    >>> import numpy as np, course_lib as cl
+    >>> ref = closed_reference(cl.four_bar())
+    >>> bool(np.abs(ref.constraint_values(ref.env)).max() < 1e-12)
+    True
+    """
+    key = (model_key(model), form)
+    if key not in _CLOSED:
+        if len(_CLOSED) > 32:
+            _CLOSED.pop(next(iter(_CLOSED)))
+        _CLOSED[key] = ClosedLoopReference(model, form=form)
+    return _CLOSED[key]
+
+
+def _require_loop(ref):
+    if "closed_loop" not in (getattr(ref.model, "topology", ()) or ()):
+        raise AnswerError("invalid", "this check is for closed kinematic loops (a model whose "
+                                     "topology is 'closed_loop', e.g. cl.four_bar()); this is a "
+                                     "problem in the question itself, tell your instructor.")
+
+
+def _mutation(ref, key):
+    return next((m for m in ref.catalogue() if m.key == key), None)
+
+
+# --- loop closure -------------------------------------------------------------------------------
+def _equations(answer):
+    """``Eq(lhs, rhs)`` (also inside a list, or of matrices) as ``lhs - rhs``."""
+    if isinstance(answer, sp.Equality):
+        lhs, rhs = answer.lhs, answer.rhs
+        return sp.Matrix(lhs) - sp.Matrix(rhs) if hasattr(lhs, "shape") else lhs - rhs
+    if isinstance(answer, (list, tuple)):
+        return [_equations(a) for a in answer]
+    return answer
+
+
+def _student_jacobian(prog, env, q):
+    cols = []
+    for name in q:
+        h = _FD * np.maximum(1.0, np.abs(env[name]))
+        up = prog.run({**env, name: env[name] + h}, magnitudes=False)[0]
+        dn = prog.run({**env, name: env[name] - h}, magnitudes=False)[0]
+        cols.append((up - dn) / (2 * h))
+    return np.stack(cols, axis=1)  # (rows, n, N)
+
+
+def _same_row_space(Js, Jm):
+    """Per sample point: the rows of Js span the rows of Jm (rank test by SVD)."""
+    out = []
+    for k in range(Jm.shape[-1]):
+        A = Jm[:, :, k] / np.linalg.norm(Jm[:, :, k], axis=1, keepdims=True)
+        rows = Js[:, :, k]
+        norms = np.linalg.norm(rows, axis=1, keepdims=True)
+        if not np.all(np.isfinite(rows)) or np.any(norms == 0):
+            out.append(False)
+            continue
+        B = rows / norms
+        m = A.shape[0]
+        sb = np.linalg.svd(B, compute_uv=False)
+        sab = np.linalg.svd(np.vstack([A, B]), compute_uv=False)
+        out.append(len(sb) >= m and sb[m - 1] > 1e-6 and (len(sab) <= m or sab[m] < 1e-5))
+    return np.array(out)
+
+
+def _combination(S, R):
+    """The constant matrix C with S = C R over the samples, or None."""
+    C, *_ = np.linalg.lstsq(R.T, S.T, rcond=None)
+    C = C.T
+    fit = C @ R
+    scale = np.abs(S).max() + np.abs(R).max()
+    if not np.allclose(fit, S, rtol=1e-7, atol=1e-9 * scale) or \
+            abs(np.linalg.det(C)) < 1e-9 * max(1.0, np.abs(C).max() ** len(C)):
+        return None
+    return C
+
+
+def _convention(C):
+    """How a constant combination of the model's rows reads, in words."""
+    m = len(C)
+    rounded = np.round(C, 9)
+    perm = [int(np.flatnonzero(np.abs(rounded[i]) > 1e-9)[0]) if np.count_nonzero(
+        np.abs(rounded[i]) > 1e-9) == 1 else None for i in range(m)]
+    if None in perm or sorted(perm) != list(range(m)):
+        return "a constant combination of the model's equations (the same closure)"
+    texts = []
+    if perm != list(range(m)):
+        texts.append("in the other order (your row 0 is the model's " +
+                     ("y" if perm[0] == 1 else "x") + " equation)")
+    factors = [C[i, perm[i]] for i in range(m)]
+    if all(abs(f + 1) < 1e-9 for f in factors):
+        texts.append("written the other way round (-phi)")
+    elif any(abs(f - 1) > 1e-9 for f in factors):
+        texts.append("scaled (" + ", ".join(f"row {i} times {f:.4g}" for i, f in
+                                            enumerate(factors) if abs(f - 1) > 1e-9) + ")")
+    return join(texts) if texts else "the model's equations"
+
+
+def judge_loop_closure(kind, answer, ref, opts, meta):
+    """The judge of ``loop_closure`` (see the module docstring)."""
+    _require_loop(ref)
+    cref = closed_reference(ref.model, "reduced")
+    table = to_table(_equations(answer), f"your {kind.label}")
+    m = cref.constraint_count()
+    if min(table.shape) != 1 or max(table.shape) != m:
+        raise AnswerError("invalid", f"the loop closure of this model is {m} scalar equations "
+                                     f"(the x and y components of one vector equation, each "
+                                     f"= 0); yours is {table.container}. Give a list of {m} "
+                                     "expressions, each = 0 where the loop closes.")
+    prog = compile_answer(table, alias=cref.alias, who=f"your {kind.label}")
+    check_names(prog, cref)
+    details = {"method": "numeric (on the loop)", "samples": cref.samples, "rtol": opts["rtol"]}
+    used = sorted(prog.names & forbidden_names(kind, cref))
+    if used:
+        return make_result("fail", f"{kind.why}; yours contains {join(used)}.", meta,
+                           details=details)
+    S, S_mag = prog.run(cref.env)
+    zero, ratio = close(np.zeros_like(S), S_mag, S, S_mag, rtol=opts["rtol"], atol=opts["atol"])
+    details["max_error"] = float(ratio.max())
+    R_off = cref.constraint_values(ref.env)
+    S_off = prog.run(ref.env, magnitudes=False)[0]
+    if not zero.all():
+        rows = [f"row {k}" for k in np.flatnonzero(~zero)]
+        k = int(np.argmax(np.abs(S[~zero][0])))
+        point = ", ".join(f"{q} = {cref.env[q][k]:.3f}" for q in cref.q)
+        message = (f"{join(rows)} of your loop closure {'is' if len(rows) == 1 else 'are'} not "
+                   f"zero where the loop closes (e.g. at {point}).")
+        diagnosis = _loop_diagnosis(cref, ref, S_off, details) if opts["diagnose"] else None
+        return make_result("fail", message, meta, wrong=[(int(r), 0) for r in
+                                                         np.flatnonzero(~zero)],
+                           diagnosis=diagnosis, details=details)
+    Jm = constraint_jacobian_at(cref, opts, cref.env).reshape(m, len(cref.q), -1)
+    Js = _student_jacobian(prog, cref.env, cref.q)
+    if not _same_row_space(Js, Jm).all():
+        return make_result(
+            "fail", "your equations vanish where the loop closes but do not define the loop: "
+                    "their Jacobian d(your phi)/dq does not have the rank of the model's there.",
+            meta, details=details,
+            diagnosis="Write each equation as a component of the closure vector itself "
+                      "(x and y of r_A + r_AB - r_O4 - r_O4B = 0): a squared form such as "
+                      "phi_x**2 + phi_y**2, or the same equation twice, has the same zeros but "
+                      "no longer gives the constraint forces (its derivatives vanish or repeat "
+                      "on the loop).")
+    C = _combination(S_off, R_off)
+    how = _convention(C) if C is not None else (
+        "an equivalent set: it vanishes exactly where the model's loop closes, and its Jacobian "
+        "has the same row space there")
+    details["convention"] = how
+    text = "correct." if how == "the model's equations" else f"correct: {how}."
+    return make_result("pass", text, meta, equivalent=True, details=details)
+
+
+def _loop_diagnosis(cref, ref, S_off, details):
+    for mut in cref.catalogue():
+        if not mut.key.startswith("loop_orientation"):
+            continue
+        R = cref.constraint_values(cref.apply_subs(ref.env, mut.subs))
+        if _combination(S_off, R) is not None:
+            details["matched"] = mut.key
+            return describe_match("loop closure", mut)
+    return ("Go round the loop once: the route O -> A -> B along crank and coupler must reach "
+            "the point B of the route O -> O4 -> B along ground and rocker; each vector is its "
+            "link's length times (cos, sin) of the link's absolute angle.")
+
+
+# --- the constraint Jacobian of a closed loop --------------------------------------------------
+def jacobian_judge(base_judge):
+    """``constraint_jacobian``'s judge with the closed-loop provider's diagnoses added."""
+    def judge(kind, answer, ref, opts, meta):
+        result = base_judge(kind, answer, ref, opts, meta)
+        if result.status != "fail" or not opts["diagnose"] or \
+                "closed_loop" not in (getattr(ref.model, "topology", ()) or ()):
+            return result
+        if result.details.get("transposed"):
+            mut = _mutation(ref, "jacobian_transposed")
+            if mut is not None:
+                result.diagnosis = describe_match(kind.label, mut)
+            return result
+        try:
+            table = read_answer(kind, answer, ref)
+            S, S_mag = compile_answer(table, alias=ref.alias).run(ref.env)
+        except Exception:  # noqa: BLE001 - the entry-level message stands
+            return result
+        for mut in ref.catalogue():
+            if not mut.key.startswith("loop_orientation"):
+                continue
+            R = constraint_jacobian_at(ref, opts, ref.apply_subs(ref.env, mut.subs))
+            ok, _ = close(R, np.abs(R), S, S_mag, rtol=opts["rtol"], atol=opts["atol"])
+            if ok.all():
+                result.details["matched"] = mut.key
+                result.diagnosis = describe_match(kind.label, mut)
+                break
+        return result
+    return judge
+
+
+# --- mass matrices on the loop --------------------------------------------------------------------
+def _entries_on_loop(form):
+    def judge(kind, answer, ref, opts, meta):
+        _require_loop(ref)
+        return judge_entries(replace(kind, name="mass_matrix"), answer,
+                             closed_reference(ref.model, form), opts, meta)
+    return judge
+
+
+def _mass_pieces():
+    return dict(reference=lambda ref, opts, mutation=None: ref.values("mass_matrix", mutation),
+                scale=lambda ref, opts: ref.magnitudes("mass_matrix"),
+                values_at=lambda ref, opts, env: ref.values_at("mass_matrix", env),
+                names=lambda ref: set(ref.progM.names),
+                expressions=lambda ref: list(ref.eom.mass_matrix))
+
+
+# --- the inverse-dynamics torque ------------------------------------------------------------------
+def _torque(ref, P, env):
+    """``tau = s . (M q'' - F(tau=0)) / (s . b)``: the crank row of the projected equations."""
+    s = env["_ratio"].T
+    acc = np.array([env[a] for a in ref.accelerations])
+    F0 = P["Cor"] + P["Fr"] - P["G"]
+    b = P["ActCols"][:, 0, :] / env[ref.inputs[0]]
+    lhs = np.einsum("ijn,jn->in", P["M"], acc) - F0
+    return (np.einsum("in,in->n", s, lhs) / np.einsum("in,in->n", s, b))[None]
+
+
+def _torque_reference(ref, opts, mutation=None):
+    key = ("crank torque", None if mutation is None else mutation.key)
+
+    def compute():
+        try:
+            with np.errstate(all="ignore"):
+                return _torque(ref, ref.pieces(mutation), ref.env)
+        except Exception:  # noqa: BLE001 - a mutation that does not apply
+            if mutation is None:
+                raise
+            return None
+    return ref.memo(key, compute)
+
+
+def _torque_scale(ref, opts):
+    """The size of the terms of the torque: ``|s| . (|M| |q''| + |F|) / |s . b|``."""
+    env = ref.env
+    M_mag = ref.progM.run(env)[1].reshape(ref.n, ref.n, -1)
+    F_mag = ref.progF.run(env)[1]
+    acc = np.abs(np.array([env[a] for a in ref.accelerations]))
+    s = env["_ratio"].T
+    b = ref.pieces()["ActCols"][:, 0, :] / env[ref.inputs[0]]
+    terms = np.einsum("in,in->n", np.abs(s), np.einsum("ijn,jn->in", M_mag, acc) + F_mag)
+    return (terms / np.abs(np.einsum("in,in->n", s, b)))[None]
+
+
+def _torque_at(ref, opts, env):
+    if "_ratio" not in env:
+        env = {**env, "_ratio": ref.env["_ratio"]}
+    with np.errstate(all="ignore"):
+        return _torque(ref, ref.pieces(None, env), env)
+
+
+def judge_crank_torque(kind, answer, ref, opts, meta):
+    """The judge of ``crank_torque``: the torque expression on a prescribed crank motion."""
+    _require_loop(ref)
+    cref = closed_reference(ref.model, "augmented")
+    if not cref.inputs:
+        raise AnswerError("invalid", "this model has no crank torque (build it with "
+                                     "four_bar(torque=True)); a problem in the question itself.")
+    return judge_entries(replace(kind, name="output"), answer, cref, opts, meta)
+
+
+# --- pin forces -------------------------------------------------------------------------------------
+_PIN_WORDS = {"O": "the ground on the crank at O", "A": "the crank on the coupler at A",
+              "B": "the coupler on the rocker at B", "O4": "the ground on the rocker at O4"}
+
+
+def _force_words(name):
+    if name.startswith("lambda"):
+        return f"the multiplier {name} (the force of the rocker on the coupler at B)"
+    pin, axis = name[2:].rsplit("_", 1)
+    return f"the {axis} component of the force of {_PIN_WORDS.get(pin, pin)} ({name})"
+
+
+def judge_pin_force(kind, answer, ref, opts, meta):
+    """The judge of ``pin_force``: a pin force on the model's motion (lambda allowed)."""
+    _require_loop(ref)
+    name = opts.get("name")
+    outputs = getattr(ref.model, "outputs", None) or {}
+    forces = [k for k in outputs if k.startswith(("F_", "lambda"))]
+    if name not in forces:
+        raise AnswerError("invalid", f"say which pin force this is: name= one of "
+                                     f"{', '.join(forces) or 'none'}; this is a problem in the "
+                                     "question itself.")
+    cref = closed_reference(ref.model, "motion")
+    table = to_table(answer, f"your {name}")
+    if table.shape != (1, 1):
+        raise AnswerError("invalid", f"{name} is a single expression (a scalar); yours is "
+                                     f"{table.container}.")
+    prog = compile_answer(table, alias=cref.alias, who=f"your {name}")
+    check_names(prog, cref)
+    details = {"method": "numeric (on the model's motion, on the loop)",
+               "samples": cref.samples, "rtol": opts["rtol"]}
+    env = cref.env
+    S, S_mag = prog.run(env)
+    R, R_mag = cref.output_program(name).run(env)
+    ok, ratio = close(R, R_mag, S, S_mag, rtol=opts["rtol"], atol=opts["atol"])
+    details["max_error"] = float(ratio.max())
+    if ok.all():
+        used = sorted(prog.names & {"lambda1", "lambda2"})
+        details["multipliers"] = used
+        return make_result("pass", "correct." if not used else
+                           f"correct: written with the multipliers {join(used)}.", meta,
+                           equivalent=True, details=details)
+    diagnosis = _pin_diagnosis(cref, name, forces, S, S_mag, details) if opts["diagnose"] \
+        else None
+    return make_result("fail", f"your {name} is not the model's.", meta, wrong=[(0, 0)],
+                       diagnosis=diagnosis, details=details)
+
+
+def _pin_diagnosis(cref, name, forces, S, S_mag, details):
+    env = cref.env
+    for other in [name] + [f for f in forces if f != name]:
+        R = cref.output_program(other).run(env, magnitudes=False)[0]
+        for sign in ((-1.0,) if other == name else (1.0, -1.0)):
+            if close(sign * R, np.abs(R), S, S_mag)[0].all():
+                details["matched"] = f"{'-' if sign < 0 else ''}{other}"
+                if other == name:
+                    return (f"Your {name} has the wrong sign: it is the force the other way "
+                            f"round (action and reaction). {name} is "
+                            f"{_force_words(name)}.")
+                what = _force_words(other)
+                return (f"Your expression is {'minus ' if sign < 0 else ''}{what}, not "
+                        f"{_force_words(name)}.")
+    for mut in cref.catalogue():
+        if "output" not in mut.kinds or not mut.subs or mut.source:
+            continue
+        try:
+            R = cref.output_program(name).run(cref.apply_subs(env, mut.subs),
+                                              magnitudes=False)[0]
+        except Exception:  # noqa: BLE001
+            continue
+        if close(R, np.abs(R), S, S_mag)[0].all():
+            details["matched"] = mut.key
+            return describe_match(name, mut)
+    return None
+
+
+# --- numbers at a configuration ---------------------------------------------------------------
+def _dynamics_values(model, opts, branch):
+    from .. import four_bar_dynamics as fbd
+    p = model.parameter_values(opts.get("parameters") or {})
+    name = opts["name"]
+    if name == "holding_torque":
+        return float(fbd.holding_torque(model, float(opts["theta1"]), branch=branch, p=p)[0])
+    if name == "peak_torque":
+        t = np.linspace(0.0, float(opts["period"]), 401)
+        w = 2 * np.pi / float(opts["period"])
+        A, th0 = float(opts["amplitude"]), float(opts["theta1"])
+        inv = fbd.inverse_dynamics(model, th0 + A * np.sin(w * t), A * w * np.cos(w * t),
+                                   -A * w ** 2 * np.sin(w * t), branch=branch, p=p)
+        return float(np.abs(inv.torque).max())
+    if name == "loop_gap":
+        return _free_gap(model, p, float(opts["theta1"]), float(opts["duration"]), branch)
+    raise AnswerError("invalid", f"unknown quantity {name!r} for this check; use one of "
+                                 f"{', '.join(LOOP_QUANTITIES)} (a problem in the question).")
+
+
+def _free_gap(model, p, theta1, duration, branch):
+    """The faulty step: the open tree integrated with the loop ignored (lambda = 0), from the
+    closed rest state; the gap |phi| (m) of the loop after ``duration`` s."""
+    from scipy.integrate import solve_ivp
+    from .. import four_bar_dynamics as fbd
+    dyn = fbd.numeric(model)
+    x0 = dyn.initial_state(theta1, 0.0, branch=branch, p=p)
+    tree = dyn._tree
+    r = np.zeros(len(dyn.input_names))
+
+    def rhs(t, x):
+        return np.concatenate([x[3:], np.linalg.solve(tree.mass_matrix(x, p),
+                                                      tree.forcing(t, x, r, p))])
+    sol = solve_ivp(rhs, (0.0, duration), x0, rtol=1e-10, atol=1e-12)
+    return float(np.linalg.norm(dyn.residual(sol.y[:, -1], p)[0]))
+
+
+#: The numbers ``loop_quantity`` knows, with their options and unit.
+LOOP_QUANTITIES = {
+    "holding_torque": ("holding torque", "N m", ("theta1",)),
+    "peak_torque": ("peak crank torque", "N m", ("theta1", "amplitude", "period")),
+    "loop_gap": ("loop-closure gap", "m", ("theta1", "duration")),
+}
+
+
+def judge_loop_quantity(kind, answer, ref, opts, meta):
+    """The judge of ``loop_quantity``: a number, the wrong branch diagnosed."""
+    from .derived import _number, _off_by
+    _require_loop(ref)
+    name = opts.get("name")
+    if name not in LOOP_QUANTITIES:
+        raise AnswerError("invalid", f"say which quantity: name= one of "
+                                     f"{', '.join(LOOP_QUANTITIES)}; a problem in the question.")
+    label, unit, needed = LOOP_QUANTITIES[name]
+    missing = [o for o in needed if opts.get(o) is None]
+    if missing:
+        raise AnswerError("invalid", f"the {label} needs the option(s) {join(missing)}; a problem "
+                                     "in the question itself.")
+    branch = opts["branch"]
+    value = _number(answer)
+    if not np.isfinite(value):
+        raise AnswerError("invalid", f"your value is {value}, not a finite number.")
+    model = ref.model
+    key = ("loop quantity", name, branch, tuple(sorted((k, repr(v)) for k, v in opts.items()
+                                                        if k in needed + ("parameters",))))
+    expected = ref.memo(key, lambda: _dynamics_values(model, opts, branch))
+    details = {"method": "numeric", "name": name, "expected_rtol": opts["rtol"]}
+    tol = opts["rtol"] * abs(expected) + opts["atol"]
+    if abs(value - expected) <= tol:
+        return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    message = f"your {label} ({value:.6g} {unit}) is not the model's: {_off_by(value, expected)}."
+    diagnosis = None
+    if opts["diagnose"]:
+        other = "crossed" if kin.branch_sign(branch) > 0 else "open"
+        alt = ref.memo(key + ("other",), lambda: _dynamics_values(model, opts, other))
+        if abs(value - alt) <= opts["rtol"] * abs(alt) + opts["atol"]:
+            details["matched"] = "wrong_branch"
+            mut = _mutation(ref, "wrong_branch")
+            diagnosis = describe_match("value", mut) + f" (It is the {other} branch's value.)"
+    return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                       details=details)
+
+
+# --- the entries of the table ------------------------------------------------------------------------
+def loop_kinds(Kind, docs) -> dict:
+    """The kinds of this module as entries of :data:`course_lib.check.kinds.KINDS`."""
+    conf = ("rates", "accelerations", "inputs")
+    return {
+        "loop_closure": Kind(
+            "loop_closure", "loop closure", judge_loop_closure, prefix="phi", shape="free",
+            forbidden=conf, why="the loop closure phi(q) = 0 depends only on the coordinates "
+                                "and the parameters", diagnoses=("mutations",), needs_eom=False,
+            doc=docs["loop_closure"]),
+        "augmented_mass_matrix": Kind(
+            "augmented_mass_matrix", "mass matrix", _entries_on_loop("augmented"), prefix="M",
+            shape="square", forbidden=conf,
+            why="the mass matrix depends only on the coordinates and the parameters",
+            **_mass_pieces(), diagnoses=("mutations", "numbers", "asymmetry", "entries"),
+            doc=docs["augmented_mass_matrix"]),
+        "reduced_mass_matrix": Kind(
+            "reduced_mass_matrix", "reduced inertia", _entries_on_loop("reduced"), prefix="M",
+            shape="square", forbidden=conf,
+            why="the reduced inertia depends only on the configuration and the parameters",
+            **_mass_pieces(), diagnoses=("mutations", "numbers", "entries"),
+            doc=docs["reduced_mass_matrix"]),
+        "crank_torque": Kind(
+            "crank_torque", "crank torque", judge_crank_torque, prefix="tau", shape="scalar",
+            forbidden=("inputs",), why="the torque is what you compute: it cannot contain tau",
+            reference=_torque_reference, scale=_torque_scale, values_at=_torque_at,
+            names=lambda ref: set(ref.progM.names) | set(ref.progF.names),
+            diagnoses=("mutations", "numbers", "entries"), doc=docs["crank_torque"]),
+        "pin_force": Kind(
+            "pin_force", "pin force", judge_pin_force, shape="scalar", options={"name": None},
+            doc=docs["pin_force"]),
+        "loop_quantity": Kind(
+            "loop_quantity", "value", judge_loop_quantity,
+            options={"name": None, "theta1": None, "branch": "open", "amplitude": None,
+                     "period": None, "duration": None, "parameters": None, "rtol": 1e-4,
+                     "atol": 1e-9},
+            doc=docs["loop_quantity"]),
+    }
+
+
+
+# --- the docstrings of the public checks ----------------------------------------------------------
+DOCS = {}
+DOCS["loop_closure"] = """Check loop-closure equations ``phi(q) = 0`` of a closed-loop model (the four-bar).
+
+    Any equivalent set passes -- the other sign, scaled, reordered (y first), or any form that
+    vanishes exactly where the model's loop closes with a Jacobian of the same row space -- and
+    the message names the convention. Judged at configurations that close the loop (both
+    branches) and at configurations that do not, never by comparing expressions.
+
+    Parameters
+    ----------
+    answer : list of expressions (each = 0), a Matrix, or equations ``Eq(lhs, rhs)``
+        In the angles ``theta1, theta2, theta3`` and the parameters.
+    model : Model
+    **options
+        ``rtol``, ``atol``, ``diagnose`` as for :func:`mass_matrix`.
+
+    Examples
+    --------
+    >>> import sympy as sp, course_lib as cl
+    >>> L0, L1, L2, L3 = sp.symbols("L0:4")
+    >>> th1, th2, th3 = sp.symbols("theta1:4")
+    >>> phi = [L1*sp.cos(th1) + L2*sp.cos(th2) - L3*sp.cos(th3) - L0,
+    ...        L1*sp.sin(th1) + L2*sp.sin(th2) - L3*sp.sin(th3)]
+    >>> print(loop_closure(phi, cl.four_bar()))
+    ✓ loop closure: correct.
+    >>> print(loop_closure([-phi[1], -phi[0]], cl.four_bar()).message)
+    correct: in the other order (your row 0 is the model's y equation) and written the other way round (-phi).
+    >>> wrong = [e.subs(L3, -L3) for e in phi]
+    >>> print(loop_closure(wrong, cl.four_bar()).diagnosis)  # doctest: +ELLIPSIS
+    Your loop closure matches the model in which the rocker's vector O4 -> B is added ...
+    """
+
+DOCS["augmented_mass_matrix"] = """Check the 3 x 3 mass matrix of the multiplier form ``M q'' = forcing + J^T lambda``.
+
+    The loop is cut at the pin B, so the matrix is that of the open tree of crank, coupler and
+    rocker in the three absolute angles (rows and columns in the order of ``model.q``). Judged
+    at configurations that close the loop. Options as for :func:`mass_matrix`.
+
+    Examples
+    --------
+    >>> import sympy as sp, course_lib as cl
+    >>> model = cl.four_bar()
+    >>> M = cl.to_plain(model.eom.augmented.mass_matrix)
+    >>> augmented_mass_matrix(M, model).status
+    'pass'
+    >>> I2, m2, a2, h2 = sp.symbols("I2 m2 a2 h2")
+    >>> r = augmented_mass_matrix(M.subs(I2, I2 + m2*(a2**2 + h2**2)), model)
+    >>> print(r.diagnosis)  # doctest: +ELLIPSIS
+    Your mass matrix matches the model in which the moment of inertia of the coupler about its pivot...
+    """
+
+DOCS["reduced_mass_matrix"] = """Check the reduced inertia ``J(q) = s^T M s`` about the crank angle (1 x 1).
+
+    ``s = dq/dtheta1`` (from the velocity analysis): the kinetic energy is ``J theta1'**2 / 2``.
+    It may be written with all three angles (any form that is right on the loop passes).
+    Options as for :func:`mass_matrix`.
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> model = cl.four_bar()
+    >>> reduced_mass_matrix(cl.to_plain(model.eom.mass_matrix), model).status
+    'pass'
+    """
+
+DOCS["crank_torque"] = """Check the inverse-dynamics crank torque for a prescribed crank motion.
+
+    The answer is an expression in the angles, their rates and accelerations (the coupler's and
+    rocker's may appear: they follow the crank through the loop) and the parameters: the torque
+    ``tau`` that makes the crank move with ``theta1, theta1_dot, theta1_ddot``. Judged on
+    configurations and motions that close the loop. Options as for :func:`mass_matrix`.
+
+    Examples
+    --------
+    >>> import sympy as sp, course_lib as cl
+    >>> model = cl.four_bar(gravity="normal")
+    >>> J = cl.to_plain(model.eom.mass_matrix)[0, 0]
+    >>> f0 = cl.to_plain(model.eom.forcing)[0].subs(sp.Symbol("tau"), 0)
+    >>> crank_torque(J*sp.Symbol("theta1_ddot") - f0, model).status
+    'pass'
+    """
+
+DOCS["pin_force"] = """Check a pin force of a closed loop (``model.outputs[name]``, e.g. ``F_A_x``).
+
+    Evaluated on the model's motion at configurations that close the loop; the accelerations of
+    all three angles and the multipliers ``lambda1, lambda2`` (the model's, of ``eom.augmented``)
+    may appear. The force of the other link (action and reaction) and a force at another pin are
+    diagnosed. Options: ``name`` (required), the others as for :func:`mass_matrix`.
+
+    Examples
+    --------
+    >>> import sympy as sp, course_lib as cl
+    >>> model = cl.four_bar()
+    >>> l1, l2 = sp.symbols("lambda1 lambda2")
+    >>> pin_force(-l1, model, name="F_B_x").status
+    'pass'
+    >>> print(pin_force(l1, model, name="F_B_x").diagnosis)  # doctest: +ELLIPSIS
+    Your F_B_x has the wrong sign: it is the force the other way round (action and reaction)...
+    """
+
+DOCS["loop_quantity"] = """Check a number of a four-bar analysis at a configuration.
+
+    ``name``: ``"holding_torque"`` (the crank torque that holds the linkage at rest at
+    ``theta1``), ``"peak_torque"`` (the largest |tau| of the crank motion ``theta1 + amplitude
+    sin(2 pi t / period)``), ``"loop_gap"`` (|phi| in m after ``duration`` s of integrating the
+    three angles as if free, from rest at ``theta1``); ``branch`` ("open" or "crossed"),
+    ``parameters`` (values replacing the defaults), ``rtol`` (1e-4). A value of the other
+    branch is diagnosed.
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> from course_lib import four_bar_dynamics as fbd
+    >>> model = cl.four_bar()
+    >>> tau = float(fbd.holding_torque(model, 1.0, branch="open")[0])
+    >>> loop_quantity(tau, model, name="holding_torque", theta1=1.0).status
+    'pass'
+    >>> other = float(fbd.holding_torque(model, 1.0, branch="crossed")[0])
+    >>> r = loop_quantity(other, model, name="holding_torque", theta1=1.0)
+    >>> r.details["matched"]
+    'wrong_branch'
+    """
