@@ -521,16 +521,45 @@ def _dynamics_values(model, opts, branch):
     if name == "holding_torque":
         return float(fbd.holding_torque(model, float(opts["theta1"]), branch=branch, p=p)[0])
     if name == "peak_torque":
-        t = np.linspace(0.0, float(opts["period"]), 401)
-        w = 2 * np.pi / float(opts["period"])
-        A, th0 = float(opts["amplitude"]), float(opts["theta1"])
-        inv = fbd.inverse_dynamics(model, th0 + A * np.sin(w * t), A * w * np.cos(w * t),
-                                   -A * w ** 2 * np.sin(w * t), branch=branch, p=p)
-        return float(np.abs(inv.torque).max())
+        return _peak_torque(model, p, opts, branch)
     if name == "loop_gap":
         return _free_gap(model, p, float(opts["theta1"]), float(opts["duration"]), branch)
+    if name == "start_gap":
+        angles = np.asarray(opts["angles"], dtype=float)
+        if angles.shape != (3,):
+            raise AnswerError("invalid", "angles= must be the three angles theta1, theta2, "
+                                         "theta3 (rad); a problem in the question itself.")
+        return float(np.linalg.norm(fbd.numeric(model).residual(np.r_[angles, 0, 0, 0], p)[0]))
+    if name == "drift":
+        from ..simulate import simulate
+        dyn = fbd.numeric(model, stabilization=None)
+        x0 = dyn.initial_state(float(opts["theta1"]), 0.0, branch=branch, p=p)
+        run = simulate(dyn, x0, (0.0, float(opts["duration"])), p=p, rtol=1e-6, atol=1e-9,
+                       outputs=False)
+        return float(np.linalg.norm(dyn.residual(run.x[-1], p)[0]))
     raise AnswerError("invalid", f"unknown quantity {name!r} for this check; use one of "
                                  f"{', '.join(LOOP_QUANTITIES)} (a problem in the question).")
+
+
+def _peak_torque(model, p, opts, branch):
+    """The largest |tau| of ``theta1 + amplitude sin(2 pi t / period)``: on a grid of 401
+    instants over a period, refined around the grid's peak (bounded scalar search)."""
+    from scipy.optimize import minimize_scalar
+    from .. import four_bar_dynamics as fbd
+    T, A, th0 = float(opts["period"]), float(opts["amplitude"]), float(opts["theta1"])
+    w = 2 * np.pi / T
+
+    def torque(t):
+        t = np.atleast_1d(t)
+        return fbd.inverse_dynamics(model, th0 + A * np.sin(w * t), A * w * np.cos(w * t),
+                                    -A * w ** 2 * np.sin(w * t), branch=branch, p=p).torque
+    t = np.linspace(0.0, T, 401)
+    values = np.abs(torque(t))
+    k = int(np.argmax(values))
+    best = minimize_scalar(lambda s: -abs(float(torque(s)[0])), bounds=(t[k] - T / 400,
+                                                                        t[k] + T / 400),
+                           method="bounded", options={"xatol": 1e-10})
+    return float(max(values[k], -best.fun))
 
 
 def _free_gap(model, p, theta1, duration, branch):
@@ -555,6 +584,8 @@ LOOP_QUANTITIES = {
     "holding_torque": ("holding torque", "N m", ("theta1",)),
     "peak_torque": ("peak crank torque", "N m", ("theta1", "amplitude", "period")),
     "loop_gap": ("loop-closure gap", "m", ("theta1", "duration")),
+    "start_gap": ("loop-closure gap of the starting angles", "m", ("angles",)),
+    "drift": ("constraint drift", "m", ("theta1", "duration")),
 }
 
 
@@ -630,7 +661,8 @@ def loop_kinds(Kind, docs) -> dict:
         "loop_quantity": Kind(
             "loop_quantity", "value", judge_loop_quantity,
             options={"name": None, "theta1": None, "branch": "open", "amplitude": None,
-                     "period": None, "duration": None, "parameters": None, "rtol": 1e-4,
+                     "period": None, "duration": None, "angles": None, "parameters": None,
+                     "rtol": 1e-4,
                      "atol": 1e-9},
             doc=docs["loop_quantity"]),
     }
@@ -743,7 +775,10 @@ DOCS["loop_quantity"] = """Check a number of a four-bar analysis at a configurat
     ``name``: ``"holding_torque"`` (the crank torque that holds the linkage at rest at
     ``theta1``), ``"peak_torque"`` (the largest |tau| of the crank motion ``theta1 + amplitude
     sin(2 pi t / period)``), ``"loop_gap"`` (|phi| in m after ``duration`` s of integrating the
-    three angles as if free, from rest at ``theta1``); ``branch`` ("open" or "crossed"),
+    three angles as if free, from rest at ``theta1``), ``"start_gap"`` (|phi| in m of the three
+    ``angles``), ``"drift"`` (|phi| in m after ``duration`` s of the multiplier form without
+    stabilization, ``cl.simulate(four_bar_dynamics.numeric(model, stabilization=None), x0,
+    (0, duration), rtol=1e-6, atol=1e-9)`` from rest at ``theta1``); ``branch`` ("open" or "crossed"),
     ``parameters`` (values replacing the defaults), ``rtol`` (1e-4). A value of the other
     branch is diagnosed.
 

@@ -192,9 +192,9 @@ def four_bar(*, gravity: str = "in-plane", friction: bool = False, torque: bool 
     def potential_energy():
         return sum((b.mass * g * b.masscenter.pos_from(O).dot(down) for b in bodies), sp.S.Zero)
 
-    def points():
+    def points():   # in the order a drawing joins them: crank, coupler plate via P, rocker
         return {name: (pt.pos_from(O).dot(N.x), pt.pos_from(O).dot(N.y))
-                for name, pt in (("O", O), ("A", A), ("B", B), ("O4", O4), ("P", P))}
+                for name, pt in (("O", O), ("A", A), ("P", P), ("B", B), ("O4", O4))}
 
     built = []    # the model, once made: its constrained EOM gives the multiplier form
 
