@@ -1,0 +1,140 @@
+"""Every claim of the stage 03 notebooks that a simulation or the widget could contradict.
+
+Each test reads the sentence from its cell (by id), takes the numbers it states and computes
+them again with the catalogue model; where the notebook prints the numbers, its stored output is
+read too. Independent routes where they exist: the weight of the linkage from its masses, the
+prescribed crank motion against the forward simulation driven by the computed torque.
+"""
+import re
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+import course_lib as cl
+from course_lib import four_bar_dynamics as fbd
+from course_lib.kinematics import four_bar as kin
+
+ROOT = Path(__file__).resolve().parents[1]
+T03 = "tutorials/03_four_bar.ipynb"
+S03 = "solutions/03_four_bar.ipynb"
+
+
+def cell(path, cell_id):
+    nb = nbformat.read(ROOT / path, as_version=4)
+    for c in nb.cells:
+        if c.get("id") == cell_id:
+            return c
+    raise AssertionError(f"{path} has no cell {cell_id!r}; the claim test must follow the notebook")
+
+
+def text(path, cell_id):
+    return " ".join(cell(path, cell_id).source.split())
+
+
+def numbers(pattern, sentence, where):
+    match = re.search(pattern, sentence)
+    assert match, f"{where}: the sentence no longer says {pattern!r}:\n{sentence}"
+    return [float(x) for x in match.groups()]
+
+
+def stored_output(path, cell_id):
+    return "".join(o.get("text", "") for o in cell(path, cell_id).outputs
+                   if o.get("output_type") == "stream")
+
+
+@pytest.fixture(scope="module")
+def model():
+    return cl.four_bar()
+
+
+@pytest.fixture(scope="module")
+def geo(model):
+    d = model.defaults()
+    return kin.FourBarGeometry(d["L0"], d["L1"], d["L2"], d["L3"], coupler_point=(d["aP"], d["hP"]))
+
+
+def test_the_three_routes_agree(model):
+    printed = stored_output(T03, "t03-17")
+    hand, kane, packaged = numbers(r"by hand (-?[\d.]+), Kane (-?[\d.]+), cl.four_bar (-?[\d.]+)",
+                                   printed, "t03-17")
+    assert "agree to rounding" in text(T03, "t03-18")
+    assert hand == pytest.approx(kane, abs=1e-9) and hand == pytest.approx(packaged, abs=1e-9)
+
+
+def test_pin_forces_over_a_cycle(model):
+    sentence = text(T03, "t03-22")
+    (weight_said,) = numbers(r"whole linkage \(about ([\d.]+) N\)", sentence, "t03-22")
+    d = model.defaults()
+    weight = d["g"] * (d["m1"] + d["m2"] + d["m3"])
+    assert abs(weight - weight_said) < 0.5
+    (turns,) = numbers(r"Drive the crank at a constant ([\d.]+) turns per second",
+                       text(T03, "t03-20"), "t03-20")
+    turn = np.linspace(0, 2 * np.pi, 721)
+    cycle = fbd.inverse_dynamics(model, turn, np.full_like(turn, 2 * np.pi * turns),
+                                 np.zeros_like(turn), branch="open")
+    peak = {pin: np.hypot(cycle.outputs[f"F_{pin}_x"], cycle.outputs[f"F_{pin}_y"]).max()
+            for pin in ("O", "A", "B", "O4")}
+    assert "the pin forces are larger than the weight" in sentence
+    assert min(peak.values()) > weight
+    assert "crank's pins $O$ and $A$ carry the largest forces" in sentence
+    assert min(peak["O"], peak["A"]) > max(peak["B"], peak["O4"])
+    assert "The torque changes sign four times a turn" in sentence
+    signs = np.sign(cycle.torque)
+    assert int(np.count_nonzero(signs != np.roll(signs, 1))) == 4
+
+
+def test_the_computed_torque_reproduces_the_crank_motion(model, geo):
+    sentence = text(T03, "t03-24")
+    (bound,) = numbers(r"better than \$10\^\{(-\d+)\}\$ rad over two cycles", sentence, "t03-24")
+    A, T = 0.5, 0.5
+    w = 2 * np.pi / T
+
+    def prescribed(t):
+        return np.pi / 2 + A * np.sin(w * t), A * w * np.cos(w * t), -A * w**2 * np.sin(w * t)
+
+    times = np.linspace(0, 2 * T, 401)
+    start = kin.initial_state(geo, np.pi / 2, A * w, branch="open")
+    run = fbd.simulate(model, start, (0, 2 * T), t_eval=times, rtol=1e-10, atol=1e-12,
+                       inputs=lambda t, x: fbd.inverse_dynamics(model, *prescribed(t),
+                                                                branch="open").torque,
+                       outputs=False)
+    assert np.abs(run.q[:, 0] - prescribed(times)[0]).max() < 10 ** bound
+
+
+@pytest.mark.parametrize("where", [(T03, "t03-26"), (S03, "s03-40")])
+def test_drift_and_its_cure(model, geo, where):
+    sentence = text(*where)
+    assert "about a millimetre in 20 s" in sentence
+    (bound_b,) = numbers(r"Baumgarte.*?below \$10\^\{(-\d+)\}\$ m", sentence, where)
+    x0 = kin.initial_state(geo, np.radians(60), 0.0, branch="open")
+    gaps = {}
+    for cure in (None, "baumgarte", "projection"):
+        run = cl.simulate(fbd.numeric(model, stabilization=cure), x0, (0, 20), rtol=1e-6,
+                          atol=1e-9, outputs=False)
+        gaps[cure] = float(np.linalg.norm(kin.loop_closure(geo, run.x[-1, :3])))
+    assert 3e-4 < gaps[None] < 3e-3
+    assert gaps["baumgarte"] < 10 ** bound_b
+    if where[0] == T03:
+        (bound_p,) = numbers(r"projection below \$10\^\{(-\d+)\}\$ m", sentence, where)
+        assert gaps["projection"] < 10 ** bound_p
+
+
+def test_free_angles_part_by_centimetres_within_a_second(model):
+    assert "within a second the two ends $B$ are centimetres apart" in text(S03, "s03-30")
+    from course_lib.check.closed_loop import _free_gap
+    gap = _free_gap(model, model.parameter_values(), np.radians(60), 1.0, "open")
+    assert 0.01 < gap < 1.0
+
+
+def test_the_widget_examples_are_the_grashof_types_named():
+    sentence = text(T03, "t03-26")
+    found = re.findall(r"`L0 = ([\d.]+), L1 = ([\d.]+)` \(([a-z -]+):", sentence)
+    assert len(found) == 3, sentence
+    for L0, L1, kind in found:
+        geo = kin.FourBarGeometry(float(L0), float(L1), 0.30, 0.25)
+        assert geo.grashof.kind == kind, (L0, L1, geo.grashof.kind)
+    # the defaults the widget starts from are the model's
+    explore = cell(T03, "t03-27").source
+    assert "L0=0.30, L1=0.10, L2=0.30, L3=0.25" in explore
