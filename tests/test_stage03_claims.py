@@ -6,9 +6,7 @@ read too. Independent routes where they exist: the weight of the linkage from it
 prescribed crank motion against the forward simulation driven by the computed torque.
 """
 import re
-from pathlib import Path
 
-import nbformat
 import numpy as np
 import pytest
 
@@ -16,32 +14,10 @@ import course_lib as cl
 from course_lib import four_bar_dynamics as fbd
 from course_lib.kinematics import four_bar as kin
 
-ROOT = Path(__file__).resolve().parents[1]
+from test_stage_claims import cell, numbers, stored_output, text  # tests/ is on sys.path
+
 T03 = "tutorials/03_four_bar.ipynb"
 S03 = "solutions/03_four_bar.ipynb"
-
-
-def cell(path, cell_id):
-    nb = nbformat.read(ROOT / path, as_version=4)
-    for c in nb.cells:
-        if c.get("id") == cell_id:
-            return c
-    raise AssertionError(f"{path} has no cell {cell_id!r}; the claim test must follow the notebook")
-
-
-def text(path, cell_id):
-    return " ".join(cell(path, cell_id).source.split())
-
-
-def numbers(pattern, sentence, where):
-    match = re.search(pattern, sentence)
-    assert match, f"{where}: the sentence no longer says {pattern!r}:\n{sentence}"
-    return [float(x) for x in match.groups()]
-
-
-def stored_output(path, cell_id):
-    return "".join(o.get("text", "") for o in cell(path, cell_id).outputs
-                   if o.get("output_type") == "stream")
 
 
 @pytest.fixture(scope="module")
