@@ -185,7 +185,15 @@ def closed_reference(model, form="reduced") -> ClosedLoopReference:
     return _CLOSED[key]
 
 
-def _require_loop(ref):
+def _require_loop(ref, answer=None, *, number=False):
+    """AnswerError unless ``ref`` is a closed loop; the answer is read first, so that what is
+    wrong with the answer itself (text, a dict, ...) is said whatever the model."""
+    if answer is not None:
+        if number:
+            from .derived import _number
+            _number(answer)
+        else:
+            to_table(_equations(answer), "your answer")
     if "closed_loop" not in (getattr(ref.model, "topology", ()) or ()):
         raise AnswerError("invalid", "this check is for closed kinematic loops (a model whose "
                                      "topology is 'closed_loop', e.g. cl.four_bar()); this is a "
@@ -270,7 +278,7 @@ def _convention(C):
 
 def judge_loop_closure(kind, answer, ref, opts, meta):
     """The judge of ``loop_closure`` (see the module docstring)."""
-    _require_loop(ref)
+    _require_loop(ref, answer)
     cref = closed_reference(ref.model, "reduced")
     table = to_table(_equations(answer), f"your {kind.label}")
     m = cref.constraint_count()
@@ -369,7 +377,7 @@ def jacobian_judge(base_judge):
 # --- mass matrices on the loop --------------------------------------------------------------------
 def _entries_on_loop(form):
     def judge(kind, answer, ref, opts, meta):
-        _require_loop(ref)
+        _require_loop(ref, answer)
         return judge_entries(replace(kind, name="mass_matrix"), answer,
                              closed_reference(ref.model, form), opts, meta)
     return judge
@@ -429,7 +437,7 @@ def _torque_at(ref, opts, env):
 
 def judge_crank_torque(kind, answer, ref, opts, meta):
     """The judge of ``crank_torque``: the torque expression on a prescribed crank motion."""
-    _require_loop(ref)
+    _require_loop(ref, answer)
     cref = closed_reference(ref.model, "augmented")
     if not cref.inputs:
         raise AnswerError("invalid", "this model has no crank torque (build it with "
@@ -451,7 +459,7 @@ def _force_words(name):
 
 def judge_pin_force(kind, answer, ref, opts, meta):
     """The judge of ``pin_force``: a pin force on the model's motion (lambda allowed)."""
-    _require_loop(ref)
+    _require_loop(ref, answer)
     name = opts.get("name")
     outputs = getattr(ref.model, "outputs", None) or {}
     forces = [k for k in outputs if k.startswith(("F_", "lambda"))]
@@ -592,7 +600,7 @@ LOOP_QUANTITIES = {
 def judge_loop_quantity(kind, answer, ref, opts, meta):
     """The judge of ``loop_quantity``: a number, the wrong branch diagnosed."""
     from .derived import _number, _off_by
-    _require_loop(ref)
+    _require_loop(ref, answer, number=True)
     name = opts.get("name")
     if name not in LOOP_QUANTITIES:
         raise AnswerError("invalid", f"say which quantity: name= one of "
