@@ -284,3 +284,16 @@ def test_closed_loop_provider_only_on_a_loop():
             "jacobian_transposed", "wrong_branch"} <= keys
     assert "central_inertia_about_pivot[2]" not in keys   # the coupler has no fixed pivot
     assert not any(k.startswith("loop_") for k in (m.key for m in catalogue(cl.double_pendulum())))
+
+
+def test_the_output_kind_judges_a_loop_on_the_loop(model):
+    """cl.check.output on the four-bar: the same verdicts as pin_force (graded as seen for
+    either spelling), and the residual outputs too."""
+    out = {k: cl.to_plain(v) for k, v in model.outputs.items()}
+    assert check.output(out["F_O_y"], model, name="F_O_y").status == "pass"
+    assert check.output(-l1, model, name="F_B_x").status == "pass"
+    r = check.output(l1, model, name="F_B_x")
+    assert r.status == "fail" and "action and reaction" in r.diagnosis
+    assert check.output(PHI[0], model, name="phi_x").status == "pass"   # zero on the loop
+    r = check.output(l1, model, name="F_Q_x")
+    assert r.status == "invalid" and r.message.startswith("say which output this is")

@@ -32,7 +32,8 @@ kind                        the answer and how it is judged
 
 The existing ``constraint_jacobian`` kind (:mod:`.derived`) is wrapped for closed-loop models so
 that its diagnosis of a transposed answer, and of a loop traversed the wrong way, are the
-closed-loop provider's (:mod:`course_lib.models.mutations.closed_loop`).
+closed-loop provider's (:mod:`course_lib.models.mutations.closed_loop`); the ``output`` kind is
+wrapped so that a closed loop's outputs are judged on the loop, as ``pin_force`` judges them.
 
 Why by hand: no library judges "the same constraint manifold" from a student's expressions;
 the rank test of the Jacobian row space is a few lines of NumPy (SVD) on the library's own
@@ -56,7 +57,7 @@ from .reference import Reference, model_key
 from .result import make_result
 
 __all__ = ["ClosedLoopReference", "closed_reference", "closure_env", "loop_kinds",
-           "LOOP_QUANTITIES"]
+           "jacobian_judge", "output_judge", "LOOP_QUANTITIES"]
 
 _BRANCHES = ("open", "crossed")
 _LENGTHS = ("L0", "L1", "L2", "L3")
@@ -451,20 +452,33 @@ _PIN_WORDS = {"O": "the ground on the crank at O", "A": "the crank on the couple
 
 
 def _force_words(name):
+    if not name.startswith(("F_", "lambda")):
+        return f"the output {name}"
     if name.startswith("lambda"):
         return f"the multiplier {name} (the force of the rocker on the coupler at B)"
     pin, axis = name[2:].rsplit("_", 1)
     return f"the {axis} component of the force of {_PIN_WORDS.get(pin, pin)} ({name})"
 
 
-def judge_pin_force(kind, answer, ref, opts, meta):
+def output_judge(base_judge):
+    """``output``'s judge, which on a closed loop evaluates on the loop (as ``pin_force``)."""
+    def judge(kind, answer, ref, opts, meta):
+        if "closed_loop" in (getattr(ref.model, "topology", ()) or ()) and \
+                isinstance(opts.get("name"), str):
+            return judge_pin_force(kind, answer, ref, opts, meta, any_output=True)
+        return base_judge(kind, answer, ref, opts, meta)
+    return judge
+
+
+def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
     """The judge of ``pin_force``: a pin force on the model's motion (lambda allowed)."""
     _require_loop(ref, answer)
     name = opts.get("name")
     outputs = getattr(ref.model, "outputs", None) or {}
-    forces = [k for k in outputs if k.startswith(("F_", "lambda"))]
+    forces = [k for k in outputs if any_output or k.startswith(("F_", "lambda"))]
     if name not in forces:
-        raise AnswerError("invalid", f"say which pin force this is: name= one of "
+        what = "output" if any_output else "pin force"
+        raise AnswerError("invalid", f"say which {what} this is: name= one of "
                                      f"{', '.join(forces) or 'none'}; this is a problem in the "
                                      "question itself.")
     cref = closed_reference(ref.model, "motion")

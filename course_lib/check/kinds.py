@@ -464,9 +464,10 @@ KINDS = {
                  "timeout": 1.0}),
 }
 # closed loop (stage 03)
-from .closed_loop import DOCS as _LOOP_DOCS, jacobian_judge, loop_kinds  # noqa: E402
+from .closed_loop import DOCS as _LOOP_DOCS, jacobian_judge, loop_kinds, output_judge  # noqa: E402
 KINDS["constraint_jacobian"] = replace(KINDS["constraint_jacobian"],
                                        judge=jacobian_judge(judge_constraint_jacobian))
+KINDS["output"] = replace(KINDS["output"], judge=output_judge(judge_output))
 KINDS.update(loop_kinds(Kind, _LOOP_DOCS))
 # end closed loop (stage 03)
 for _kind in KINDS.values():
