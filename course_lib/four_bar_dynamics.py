@@ -315,7 +315,8 @@ def simulate(system, x0, t_span, *, p=None, inputs=None, **options):
     if np.abs(phi).max() > _CONSISTENT or np.abs(dphi).max() > _CONSISTENT:
         raise ValueError(
             f"x0 is not a closed, consistent configuration: the loop closure is off by "
-            f"{np.abs(phi).max():.3g} m and its rate by {np.abs(dphi).max():.3g} m/s. Start from "
+            f"{np.linalg.norm(phi):.3g} m (|phi|, the gap at the cut pin B) and its rate by "
+            f"{np.linalg.norm(dphi):.3g} m/s. Start from "
             "dyn.initial_state(crank_angle, crank_rate, branch=...), which solves the loop.")
     branch = int(np.sign(np.sin(x0[2] - x0[1])))
     if branch == 0:
