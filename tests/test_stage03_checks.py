@@ -297,3 +297,22 @@ def test_the_output_kind_judges_a_loop_on_the_loop(model):
     assert check.output(PHI[0], model, name="phi_x").status == "pass"   # zero on the loop
     r = check.output(l1, model, name="F_Q_x")
     assert r.status == "invalid" and r.message.startswith("say which output this is")
+
+
+def test_constraint_jacobian_of_an_equivalent_loop_closure_passes_on_the_loop(model):
+    """The Jacobian of c(q) phi is c J + phi dc/dq: off the loop not the model's, on it a
+    row-scaled J, the same constraint directions (what loop_closure accepts for phi)."""
+    c = 2 + sp.cos(th1)
+    J = sp.Matrix([c * PHI[0], PHI[1]]).jacobian([th1, th2, th3])
+    assert check.loop_closure([c * PHI[0], PHI[1]], model).status == "pass"
+    r = check.constraint_jacobian(J, model)
+    assert r.status == "pass" and r.message.startswith("correct on the loop")
+    wrong = sp.Matrix(PHI).jacobian([th1, th2, th3])
+    wrong[0, 2] = 0
+    assert check.constraint_jacobian(wrong, model).status == "fail"
+
+
+def test_jacobian_on_the_loop_is_the_same_verdict_without_diagnosis(model):
+    c = 2 + sp.cos(th1)
+    J = sp.Matrix([c * PHI[0], PHI[1]]).jacobian([th1, th2, th3])
+    assert check.verdict("constraint_jacobian", J, model, diagnose=False).status == "pass"

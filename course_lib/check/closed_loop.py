@@ -346,21 +346,35 @@ def _loop_diagnosis(cref, ref, S_off, details):
 
 # --- the constraint Jacobian of a closed loop --------------------------------------------------
 def jacobian_judge(base_judge):
-    """``constraint_jacobian``'s judge with the closed-loop provider's diagnoses added."""
+    """``constraint_jacobian``'s judge on a closed loop: also right when the rows span the
+    model's on the loop (whatever ``diagnose``), and the closed-loop provider's diagnoses."""
     def judge(kind, answer, ref, opts, meta):
         result = base_judge(kind, answer, ref, opts, meta)
-        if result.status != "fail" or not opts["diagnose"] or \
+        if result.status != "fail" or \
                 "closed_loop" not in (getattr(ref.model, "topology", ()) or ()):
             return result
-        if result.details.get("transposed"):
+        transposed = result.details.get("transposed")
+        try:
+            table = read_answer(kind, answer, ref)
+            prog = compile_answer(table, alias=ref.alias)
+            S, S_mag = prog.run(ref.env)
+        except Exception:  # noqa: BLE001 - the entry-level message stands
+            table = prog = None
+        if prog is not None and not transposed and table.shape[0] == ref.constraint_count() \
+                and _spans_on_the_loop(prog, ref, opts):
+            return make_result(
+                "pass", "correct on the loop: where the loop closes your rows span the same "
+                        "directions as the model's d phi/dq (the Jacobian of an equivalent loop "
+                        "closure, e.g. one multiplied by a function of q).", meta,
+                equivalent=True, details=dict(result.details, convention="row space on the loop"))
+        if not opts["diagnose"]:
+            return result
+        if transposed:
             mut = _mutation(ref, "jacobian_transposed")
             if mut is not None:
                 result.diagnosis = describe_match(kind.label, mut)
             return result
-        try:
-            table = read_answer(kind, answer, ref)
-            S, S_mag = compile_answer(table, alias=ref.alias).run(ref.env)
-        except Exception:  # noqa: BLE001 - the entry-level message stands
+        if prog is None:
             return result
         for mut in ref.catalogue():
             if not mut.key.startswith("loop_orientation"):
@@ -373,6 +387,15 @@ def jacobian_judge(base_judge):
                 break
         return result
     return judge
+
+
+def _spans_on_the_loop(prog, ref, opts):
+    """Whether the answer's rows and the model's Jacobian span the same space on the loop."""
+    cref = closed_reference(ref.model, "reduced")
+    m, n = ref.constraint_count(), len(cref.q)
+    Js = prog.run(cref.env, magnitudes=False)[0].reshape(m, n, -1)
+    Jm = constraint_jacobian_at(cref, opts, cref.env).reshape(m, n, -1)
+    return bool(_same_row_space(Js, Jm).all())
 
 
 # --- mass matrices on the loop --------------------------------------------------------------------
