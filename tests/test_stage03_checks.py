@@ -316,3 +316,18 @@ def test_jacobian_on_the_loop_is_the_same_verdict_without_diagnosis(model):
     c = 2 + sp.cos(th1)
     J = sp.Matrix([c * PHI[0], PHI[1]]).jacobian([th1, th2, th3])
     assert check.verdict("constraint_jacobian", J, model, diagnose=False).status == "pass"
+
+
+def test_the_models_own_kinds_judge_a_four_bar_on_the_loop(model):
+    """A reduced inertia simplified with the loop closure is right on the loop only: the
+    mass_matrix kind judges it there, as reduced_mass_matrix does."""
+    Jr = cl.to_plain(model.eom.mass_matrix)[0, 0]
+    # theta3 written through the closure: cos(theta3) = (L1 cos th1 + L2 cos th2 - L0) / L3
+    on_loop = Jr.subs(sp.cos(th3), (L1 * sp.cos(th1) + L2 * sp.cos(th2) - L0) / L3)
+    assert on_loop != Jr
+    for kind in ("mass_matrix", "reduced_mass_matrix"):
+        assert getattr(check, kind)(on_loop, model).status == "pass", kind
+    assert check.equations(model.eom, model).status == "pass"
+    assert check.forcing(cl.to_plain(model.eom.forcing), model).status == "pass"
+    r = check.mass_matrix(Jr.subs(S("I2"), 0), model)
+    assert r.details["matched"] == "no_inertia[2]"

@@ -57,7 +57,7 @@ from .reference import Reference, model_key
 from .result import make_result
 
 __all__ = ["ClosedLoopReference", "closed_reference", "closure_env", "loop_kinds",
-           "jacobian_judge", "output_judge", "LOOP_QUANTITIES"]
+           "jacobian_judge", "output_judge", "loop_judge", "ON_THE_LOOP", "LOOP_QUANTITIES"]
 
 _BRANCHES = ("open", "crossed")
 _LENGTHS = ("L0", "L1", "L2", "L3")
@@ -481,6 +481,28 @@ def _force_words(name):
         return f"the multiplier {name} (the force of the rocker on the coupler at B)"
     pin, axis = name[2:].rsplit("_", 1)
     return f"the {axis} component of the force of {_PIN_WORDS.get(pin, pin)} ({name})"
+
+
+def _four_bar_like(model):
+    system = getattr(model, "system", None)
+    names = {p.name for p in getattr(model, "parameters", ())}
+    return ("closed_loop" in (getattr(model, "topology", ()) or ()) and set(_LENGTHS) <= names
+            and len(getattr(system, "holonomic_constraints", ()) or ()) > 0)
+
+
+#: The existing kinds that a four-bar's answers are judged on the loop for (not the kinetic
+#: energy: the model's T holds the dependent rates, which the reduced equations do not).
+ON_THE_LOOP = ("mass_matrix", "forcing", "potential_energy", "gravity", "equations")
+
+
+def loop_judge(base_judge):
+    """An existing kind's judge, at sample points that close the loop when the model is a
+    four-bar (its reduced equations are functions of all three angles, right only there)."""
+    def judge(kind, answer, ref, opts, meta):
+        if _four_bar_like(ref.model) and ref.eom is not None:
+            ref = closed_reference(ref.model, "reduced")
+        return base_judge(kind, answer, ref, opts, meta)
+    return judge
 
 
 def output_judge(base_judge):
