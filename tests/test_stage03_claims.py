@@ -97,11 +97,19 @@ def test_drift_and_its_cure(model, geo, where):
         assert gaps["projection"] < 10 ** bound_p
 
 
-def test_free_angles_part_by_centimetres_within_a_second(model):
-    assert "within a second the two ends $B$ are centimetres apart" in text(S03, "s03-30")
-    from course_lib.check.closed_loop import _free_gap
-    gap = _free_gap(model, model.parameter_values(), np.radians(60), 1.0, "open")
-    assert 0.01 < gap < 1.0
+def test_free_angles_part_by_more_than_half_a_metre_within_half_a_second(model, geo):
+    sentence = text(S03, "s03-30")
+    assert "within half a second the two ends $B$ are more than half a metre apart" in sentence
+    from scipy.integrate import solve_ivp
+    dyn = fbd.numeric(model)
+    p = dyn.params()
+    tree = dyn._tree
+    x0 = kin.initial_state(geo, np.radians(60), 0.0, branch="open")
+    run = solve_ivp(lambda t, x: np.concatenate([x[3:], np.linalg.solve(
+        tree.mass_matrix(x, p), tree.forcing(t, x, np.zeros(1), p))]), (0, 0.5), x0,
+        t_eval=np.linspace(0, 0.5, 51), rtol=1e-10, atol=1e-12)
+    gaps = np.linalg.norm(kin.loop_closure(geo, run.y[:3].T), axis=-1)
+    assert gaps.max() > 0.5
 
 
 def test_the_widget_examples_are_the_grashof_types_named():
