@@ -86,10 +86,10 @@ def test_drift_and_its_cure(model, geo, where):
     (bound_b,) = numbers(r"Baumgarte.*?below \$10\^\{(-\d+)\}\$ m", sentence, where)
     x0 = kin.initial_state(geo, np.radians(60), 0.0, branch="open")
     gaps = {}
-    for cure in (None, "baumgarte", "projection"):
+    for cure in (None, "baumgarte", "projection"):   # the largest gap over the whole run
         run = cl.simulate(fbd.numeric(model, stabilization=cure), x0, (0, 20), rtol=1e-6,
-                          atol=1e-9, outputs=False)
-        gaps[cure] = float(np.linalg.norm(kin.loop_closure(geo, run.x[-1, :3])))
+                          atol=1e-9, outputs=False, t_eval=np.linspace(0, 20, 2001))
+        gaps[cure] = float(np.linalg.norm(kin.loop_closure(geo, run.x[:, :3]), axis=-1).max())
     assert 3e-4 < gaps[None] < 3e-3
     assert gaps["baumgarte"] < 10 ** bound_b
     if where[0] == T03:
