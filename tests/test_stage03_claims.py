@@ -52,7 +52,7 @@ def test_pin_forces_over_a_cycle(model):
                                  np.zeros_like(turn), branch="open")
     peak = {pin: np.hypot(cycle.outputs[f"F_{pin}_x"], cycle.outputs[f"F_{pin}_y"]).max()
             for pin in ("O", "A", "B", "O4")}
-    assert "the pin forces are larger than the weight" in sentence
+    assert "the peak force in every pin exceeds the weight" in sentence
     assert min(peak.values()) > weight
     assert "crank's pins $O$ and $A$ carry the largest forces" in sentence
     assert min(peak["O"], peak["A"]) > max(peak["B"], peak["O4"])
