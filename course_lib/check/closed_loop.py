@@ -350,8 +350,7 @@ def jacobian_judge(base_judge):
     model's on the loop (whatever ``diagnose``), and the closed-loop provider's diagnoses."""
     def judge(kind, answer, ref, opts, meta):
         result = base_judge(kind, answer, ref, opts, meta)
-        if result.status != "fail" or \
-                "closed_loop" not in (getattr(ref.model, "topology", ()) or ()):
+        if result.status != "fail" or not _four_bar_like(ref.model):
             return result
         transposed = result.details.get("transposed")
         try:
@@ -508,8 +507,7 @@ def loop_judge(base_judge):
 def output_judge(base_judge):
     """``output``'s judge, which on a closed loop evaluates on the loop (as ``pin_force``)."""
     def judge(kind, answer, ref, opts, meta):
-        if "closed_loop" in (getattr(ref.model, "topology", ()) or ()) and \
-                isinstance(opts.get("name"), str):
+        if _four_bar_like(ref.model) and isinstance(opts.get("name"), str):
             return judge_pin_force(kind, answer, ref, opts, meta, any_output=True)
         return base_judge(kind, answer, ref, opts, meta)
     return judge
