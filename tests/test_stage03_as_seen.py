@@ -11,7 +11,6 @@ coupler), not taken from the library, except the numbers of the analyses.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,10 +20,8 @@ import sympy as sp
 import course_lib as cl
 from course_lib import four_bar_dynamics as fbd
 from course_lib.check import REGISTRY, clear
-from course_lib.grading import _export
 from course_lib.grading.assignment import Question
-from course_lib.grading.execute import Exported
-from course_lib.grading.verdict import judge
+from test_graded_as_seen import graded  # noqa: E402  (tests/ is on sys.path): the grader's path
 
 t = sp.Symbol("t")
 L0, L1, L2, L3, g, tau = sp.symbols("L0 L1 L2 L3 g tau")
@@ -196,11 +193,6 @@ def in_notebook(case, qid):
                         options=dict(rec.get("options") or {}), expected=None)
     clear()
     return result, question
-
-
-def graded(case, question):
-    data = json.loads(json.dumps(_export.encode(case.answer)))
-    return judge(question, Exported(key="answer:" + question.id, data=data, where="check cell"))
 
 
 def test_corpus_is_large_enough():
