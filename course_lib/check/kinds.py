@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import difflib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -463,6 +463,16 @@ KINDS = {
         options={"rtol": RTOL, "atol": ATOL, "symbols": [], "domain": {}, "confirm": "auto",
                  "timeout": 1.0}),
 }
+# closed loop (stage 03)
+from .closed_loop import (DOCS as _LOOP_DOCS, ON_THE_LOOP, jacobian_judge,  # noqa: E402
+                          loop_judge, loop_kinds, output_judge)
+for _name in ON_THE_LOOP:
+    KINDS[_name] = replace(KINDS[_name], judge=loop_judge(KINDS[_name].judge))
+KINDS["constraint_jacobian"] = replace(KINDS["constraint_jacobian"],
+                                       judge=jacobian_judge(judge_constraint_jacobian))
+KINDS["output"] = replace(KINDS["output"], judge=output_judge(judge_output))
+KINDS.update(loop_kinds(Kind, _LOOP_DOCS))
+# end closed loop (stage 03)
 # spatial (stage 05)
 from .poles import DOC as _POLES_DOC, judge_poles  # noqa: E402
 KINDS["poles"] = Kind(

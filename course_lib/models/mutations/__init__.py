@@ -46,6 +46,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from .base import KINDS, Mutation, _angles, _subs, _Words, combine
+from .closed_loop import FAMILIES as CLOSED_LOOP_FAMILIES, closed_loop_mutations
 from .chain import _all_links, _angle_convention, _gravity_mutations, _inertia_mutations
 from .core import (
     _coriolis_mutations,
@@ -78,7 +79,7 @@ PROVIDERS = {
                 "families": ("products_of_inertia_missing", "inertia_scalar",
                              "inertia_axes_swapped", "sin2_cos2_swapped", "back_emf_missing")},
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
-                    "families": ()},
+                    "families": CLOSED_LOOP_FAMILIES},
     "parallel_platform": {"about": "a platform carried by several legs", "families": FAMILIES},
     "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": ()},
 }
@@ -148,6 +149,8 @@ def catalogue(model) -> tuple:
     out += _trig_mutations(W, angles)
     out += _order_mutations(W)
     out += platform_mutations(W, model)
+    if "closed_loop" in active:
+        out += closed_loop_mutations(model, W)
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)
