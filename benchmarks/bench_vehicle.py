@@ -2,7 +2,8 @@
 
 Rows: fixed-step ode5 at 1e-4 s compiled (10 million steps; the paper: 30,019 s of CPU in
 Simulink), ode4/ode3 compiled, adaptive RK45 at rtol 1e-6 on the reduced form (the paper's ode45:
-1420 s), RK23, LSODA, and the raw DAE through SUNDIALS IDAS, from a zero guess of its algebraic
+1420 s) through SciPy and the same RK45 compiled (:mod:`course_lib.codegen.adaptive`: SciPy's
+steps, one C loop), RK23 both ways, LSODA, and the raw DAE through SUNDIALS IDAS, from a zero guess of its algebraic
 variables and from consistent ones. Errors of the roll angle phi relative to its largest value,
 against DOP853 at rtol 1e-12, sampled every 0.1 s (the transient lasts about 10 s). One run, one table; ``--smoke`` for tiny arguments.
 
@@ -31,7 +32,8 @@ def main():
     start = time.perf_counter()
     cmp = compare_solvers(car, np.zeros(6), (0.0, horizon), dt=dt, rtol=1e-6, atol=1e-9,
                           inputs=steer, component="phi", samples=10001,
-                          methods=("ode5", "ode4", "ode3", "RK45", "RK23", "LSODA"))
+                          methods=("ode5", "ode4", "ode3", "RK45", "RK45 (compiled)", "RK23",
+                                   "RK23 (compiled)", "LSODA"))
     dae = vehicle_dae(car)
     ss = dae.statespace()
     rows = []
@@ -51,9 +53,10 @@ def main():
           f"(total wall {time.perf_counter() - start:.1f} s)\n")
     print("| method | kind | setting | max rel. error of phi | CPU (s) | paper's CPU (s) |")
     print("|---|---|---|---|---|---|")
+    # the medians side by side: ours against the paper's (the named baseline)
     for r in cmp.rows:
         err = r.message[:60] or f"{r.error:.3g}"
-        paper = PAPER.get(r.method, "")
+        paper = PAPER.get(r.method.split()[0], "")
         print(f"| {r.method} | {r.kind} | {r.setting} | {err} | {r.cpu_time:.3g} | {paper} |")
     for label, err, cpu, reached in rows:
         print(f"| {label} | DAE (BDF), reached t = {reached:g} s | rtol = 1e-06 | {err} | {cpu:.3g} "

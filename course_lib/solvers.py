@@ -11,7 +11,8 @@
   step, adaptive ``RK45``, ``RK23``, ``LSODA``, ``BDF``...) over one horizon, each against a
   tight reference, tabulated with its CPU time as the seed paper's table does
   (:class:`SolverComparison`, with :meth:`~SolverComparison.table` and
-  :meth:`~SolverComparison.plot`).
+  :meth:`~SolverComparison.plot`). ``"RK45 (compiled)"`` and ``"RK23 (compiled)"`` are SciPy's
+  RK45 and RK23 step for step as one C loop (:mod:`course_lib.codegen.adaptive`).
 
 What this module does not do: the Python integration itself (:func:`course_lib.simulate`).
 """
@@ -23,11 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .codegen.compiled import CompiledLoop
+
 __all__ = ["compiled_stepper", "CompiledStepper", "CompiledRun", "compare_solvers",
-           "SolverComparison", "SolverRow", "FIXED", "ADAPTIVE"]
+           "SolverComparison", "SolverRow", "FIXED", "ADAPTIVE", "COMPILED_ADAPTIVE"]
 
 FIXED = ("ode3", "ode4", "ode5")
 ADAPTIVE = ("RK45", "RK23", "DOP853", "LSODA", "BDF", "Radau")
+COMPILED_ADAPTIVE = {"RK45 (compiled)": "RK45", "RK23 (compiled)": "RK23"}
 
 
 def _c_double(v):
@@ -100,31 +104,16 @@ class CompiledRun:
     method: str
 
 
-class CompiledStepper:
+class CompiledStepper(CompiledLoop):
     """A fixed-step Runge-Kutta loop compiled together with a model's right-hand side.
 
-    Attributes
-    ----------
-    method : str
-    nx : int
-        Length of the state.
-    source : str
-        The C source (the emitter's right-hand side and the loop).
-    numeric : NumericModel
-        The model's numeric functions (parameters, names).
+    Attributes as :class:`course_lib.codegen.compiled.CompiledLoop`'s.
     """
 
     def __init__(self, numeric, tab, source):
-        from .codegen.compiled import build
-        self.numeric, self.method, self.source = numeric, tab.name, source
-        self.nx = numeric.nq + numeric.n
-        self._nr = len(numeric.input_names)
-        lib = build(source)
-        fun = lib.course_run
-        fun.restype = ctypes.c_long
-        fun.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long] + \
-            [ctypes.c_void_p] * 4
-        self._fun, self._lib = fun, lib
+        super().__init__(numeric, tab.name, source, "course_run", ctypes.c_long,
+                         [ctypes.c_double, ctypes.c_double, ctypes.c_long, ctypes.c_long] +
+                         [ctypes.c_void_p] * 4)
 
     def run(self, x0, t_span, *, dt, every=1, inputs=None, p=None) -> CompiledRun:
         """Integrate from ``t_span[0]`` with step ``dt`` to ``t_span[1]`` (a whole number of
@@ -148,15 +137,7 @@ class CompiledStepper:
         every = int(every)
         if every < 1 or nsteps % every:
             raise ValueError(f"every = {every} must divide the {nsteps} steps.")
-        r = np.zeros(max(self._nr, 1))
-        if inputs is not None:
-            ri = np.asarray(inputs, dtype=float).ravel()
-            if ri.size != self._nr:
-                raise ValueError(f"inputs must be {self._nr} constant values "
-                                 f"({', '.join(f.input_names)}), got {ri.size}.")
-            r[:self._nr] = ri
-        pv = f.params() if p is None else (f.params(p) if isinstance(p, dict) else
-                                           np.asarray(p, dtype=float))
+        r, pv = self._inputs_and_params(inputs, p)
         out = np.zeros((nsteps // every + 1, self.nx))
         start = time.process_time()
         status = self._fun(t0, dt, nsteps, every, x0.ctypes.data, r.ctypes.data,
@@ -215,7 +196,7 @@ class SolverRow:
     ----------
     method : str
     kind : str
-        ``"fixed"``, ``"fixed, compiled"`` or ``"adaptive"``.
+        ``"fixed"``, ``"fixed, compiled"``, ``"adaptive"`` or ``"adaptive, compiled"``.
     setting : str
         ``"dt = ..."`` or ``"rtol = ..."``.
     error : float
@@ -283,7 +264,7 @@ class SolverComparison:
             _, ax = plt.subplots(figsize=(6, 4))
         for r in self.rows:
             if not r.message and r.error > 0:
-                ax.loglog(r.cpu_time, r.error, "o" if r.kind == "adaptive" else "s")
+                ax.loglog(r.cpu_time, r.error, "o" if r.kind.startswith("adaptive") else "s")
                 ax.annotate(r.method, (r.cpu_time, r.error), textcoords="offset points",
                             xytext=(4, 4))
         ax.set_xlabel("CPU time (s)")
@@ -309,8 +290,9 @@ def compare_solvers(system, x0, t_span, *, methods=("ode3", "ode4", "ode5", "RK4
         Initial state ``[q, u]``.
     t_span : (float, float)
     methods : sequence of str
-        Fixed-step ``ode3/ode4/ode5`` (at ``dt``, compiled when ``compiled``) and any adaptive
-        method of :func:`course_lib.simulate` (at ``rtol``, ``atol``).
+        Fixed-step ``ode3/ode4/ode5`` (at ``dt``, compiled when ``compiled``), any adaptive
+        method of :func:`course_lib.simulate` (at ``rtol``, ``atol``) and the compiled
+        ``"RK45 (compiled)"``, ``"RK23 (compiled)"`` (:data:`COMPILED_ADAPTIVE`).
     dt, rtol, atol : float
     inputs : array_like, optional
         Constant inputs.
@@ -345,8 +327,9 @@ def compare_solvers(system, x0, t_span, *, methods=("ode3", "ode4", "ode5", "RK4
                          f"{names}.")
     k = names.index(component)
     for m in methods:
-        if m not in METHODS:
-            raise ValueError(f"unknown method {m!r}; choose from {list(METHODS)}.")
+        if m not in METHODS and m not in COMPILED_ADAPTIVE:
+            raise ValueError(f"unknown method {m!r}; choose from "
+                             f"{list(METHODS) + list(COMPILED_ADAPTIVE)}.")
     t0, t1 = (float(v) for v in t_span)
     t_eval = np.linspace(t0, t1, int(samples))
     pv = f.params() if p is None else (f.params(p) if isinstance(p, dict) else np.asarray(p, float))
@@ -359,7 +342,12 @@ def compare_solvers(system, x0, t_span, *, methods=("ode3", "ode4", "ode5", "RK4
     for m in methods:
         fixed = m in FIXED
         try:
-            if fixed and compiled:
+            if m in COMPILED_ADAPTIVE:
+                from .codegen.adaptive import compiled_adaptive
+                run = compiled_adaptive(system, COMPILED_ADAPTIVE[m]).run(
+                    x0, (t0, t1), rtol=rtol, atol=atol, t_eval=t_eval, inputs=r, p=pv)
+                xs, cpu, nfev, kind = run.x[:, k], run.cpu_time, run.nfev, "adaptive, compiled"
+            elif fixed and compiled:
                 spacing = (t1 - t0) / (len(t_eval) - 1)
                 every = int(round(spacing / dt))
                 run = compiled_stepper(system, m).run(x0, (t0, t1), dt=dt, every=every,

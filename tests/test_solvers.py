@@ -54,3 +54,71 @@ def test_compiled_stepper_bad_inputs(car):
         compare_solvers(cl.single_pendulum(), [0.1, 0.0], (0.0, 1.0), component="chi")
     with pytest.raises(ValueError, match="unknown method 'ode45'"):
         compare_solvers(cl.single_pendulum(), [0.1, 0.0], (0.0, 1.0), methods=("ode45",))
+
+
+# --- the compiled adaptive loop (course_lib.codegen.adaptive) against SciPy's own classes ---
+
+def _scipy_run(car, method, t_span, t_eval=None, rtol=1e-6, atol=1e-9):
+    from scipy.integrate import solve_ivp
+    f = cl.codegen.numeric(car, backend="c")
+    pv, r = f.params(), np.array(STEER)
+    return solve_ivp(lambda t, x: f.rhs(t, x, r, pv), t_span, np.zeros(6), method=method,
+                     rtol=rtol, atol=atol, t_eval=t_eval)
+
+
+@pytest.mark.parametrize("method", ["RK45", "RK23"])
+def test_compiled_adaptive_takes_scipys_steps(car, method):
+    from course_lib.codegen.adaptive import compiled_adaptive
+    T = 10.0 if method == "RK45" else 3.0
+    run = compiled_adaptive(car, method).run(np.zeros(6), (0.0, T), rtol=1e-6, atol=1e-9,
+                                             inputs=STEER)
+    ref = _scipy_run(car, method, (0.0, T))
+    # the same accepted steps (count, times to round-off) and the same evaluations; the error
+    # estimate K^T E is a difference of O(|K|) terms, so its round-off (and the step's) is
+    # up to 1e-6 relative on one step (measured 4e-7 RK45, 4e-6 RK23 at atol 1e-9), not 1e-16
+    assert run.t.size == ref.t.size and run.nfev == ref.nfev and run.rejected > 0
+    assert run.accepted == ref.t.size - 1
+    np.testing.assert_array_equal(run.t[:2], ref.t[:2])     # the initial step exactly
+    np.testing.assert_allclose(run.t, ref.t, rtol=0, atol=1e-7 * T)
+    assert not np.array_equal(run.t, np.linspace(0.0, T, run.t.size))
+    np.testing.assert_allclose(run.x, ref.y.T, rtol=0, atol=1e-6 * np.max(np.abs(ref.y)))
+    # the dense-output samples at t_eval agree to round-off
+    te = np.linspace(0.0, T, 41)
+    run = compiled_adaptive(car, method).run(np.zeros(6), (0.0, T), rtol=1e-6, atol=1e-9,
+                                             inputs=STEER, t_eval=te)
+    ref = _scipy_run(car, method, (0.0, T), t_eval=te)
+    np.testing.assert_array_equal(run.t, te)
+    assert np.max(np.abs(run.x - ref.y.T)) < 1e-12 * np.max(np.abs(ref.y)) + 1e-15
+
+
+def test_compiled_rk45_has_scipys_error_against_a_tight_reference(car):
+    cmp = compare_solvers(car, np.zeros(6), (0.0, 5.0), rtol=1e-6, atol=1e-9, inputs=STEER,
+                          component="phi", samples=51, methods=("RK45", "RK45 (compiled)"))
+    py, c = cmp.rows
+    assert c.kind == "adaptive, compiled" and not c.message and py.nfev == c.nfev
+    assert 1e-9 < py.error < 1e-4
+    assert abs(c.error - py.error) < 1e-6 * py.error
+    assert "| RK45 (compiled) | adaptive, compiled | rtol = 1e-06 |" in cmp.table()
+
+
+def test_compiled_adaptive_bad_inputs(car):
+    from course_lib.codegen.adaptive import compiled_adaptive
+    with pytest.raises(ValueError, match="compiled_adaptive runs"):
+        compiled_adaptive(car, "ode5")
+    st = compiled_adaptive(cl.single_pendulum(), "RK45")
+    with pytest.raises(ValueError, match="rtol must be a finite number >= 100 machine"):
+        st.run([0.1, 0.0], (0.0, 1.0), rtol=1e-20)
+    with pytest.raises(ValueError, match="atol must be one non-negative number or 2"):
+        st.run([0.1, 0.0], (0.0, 1.0), atol=[1e-9, 1e-9, 1e-9])
+    with pytest.raises(ValueError, match="first_step must be positive and at most"):
+        st.run([0.1, 0.0], (0.0, 1.0), first_step=2.0)
+    with pytest.raises(ValueError, match="t_eval must lie within"):
+        st.run([0.1, 0.0], (0.0, 1.0), t_eval=[0.5, 2.0])
+    with pytest.raises(ValueError, match="not increasing"):
+        st.run([0.1, 0.0], (1.0, 0.0))
+    with pytest.raises(ValueError, match="inputs must be 0 constant values"):
+        st.run([0.1, 0.0], (0.0, 1.0), inputs=[1.0])
+    with pytest.raises(cl.SimulationError, match="more accepted steps than max_steps"):
+        st.run([0.1, 0.0], (0.0, 10.0), max_steps=3)
+    with pytest.raises(cl.SimulationError, match="right-hand side failed"):
+        st.run([0.1, 0.0], (0.0, 1.0), p={"I": 0.0, "a": 0.0})

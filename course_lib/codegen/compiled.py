@@ -208,3 +208,45 @@ def compiled_solve(source, symbol, *, nx, nr, np_, outputs, fallback):
 
     solve._keep = (lib, xb, rb, pb, zero_r, o1, o2)
     return solve
+
+
+class CompiledLoop:
+    """A whole integration loop compiled with a model's C right-hand side (one ctypes call).
+
+    The common part of :class:`course_lib.solvers.CompiledStepper` (fixed step) and
+    :class:`course_lib.codegen.adaptive.AdaptiveStepper`: the library, the entry point and the
+    constant inputs and parameters in the buffers the C reads.
+
+    Attributes
+    ----------
+    method : str
+    nx : int
+        Length of the state.
+    source : str
+        The C source (the emitter's right-hand side and the loop).
+    numeric : NumericModel
+        The model's numeric functions (parameters, names).
+    """
+
+    def __init__(self, numeric, method, source, symbol, restype, argtypes):
+        self.numeric, self.method, self.source = numeric, method, source
+        self.nx = numeric.nq + numeric.n
+        self._nr = len(numeric.input_names)
+        lib = build(source)
+        fun = getattr(lib, symbol)
+        fun.restype, fun.argtypes = restype, argtypes
+        self._fun, self._lib = fun, lib
+
+    def _inputs_and_params(self, inputs, p):
+        """The constant inputs (zeros when None) and the parameter vector, as C buffers."""
+        f = self.numeric
+        r = np.zeros(max(self._nr, 1))
+        if inputs is not None:
+            ri = np.asarray(inputs, dtype=float).ravel()
+            if ri.size != self._nr:
+                raise ValueError(f"inputs must be {self._nr} constant values "
+                                 f"({', '.join(f.input_names)}), got {ri.size}.")
+            r[:self._nr] = ri
+        pv = f.params() if p is None else (f.params(p) if isinstance(p, dict) else
+                                           np.asarray(p, dtype=float))
+        return r, np.ascontiguousarray(pv, dtype=float)
