@@ -99,3 +99,71 @@ def test_reduced_form_simulates_and_compiles_like_any_model():
     m, mp, l = 2.0, 0.5, 0.7
     x, th, xd, thd = run.x[-1]
     assert abs((m + mp) * xd + mp * l * thd * np.cos(th)) < 1e-9
+
+
+# --- the four-bar through the general reduction (cl.statespace) against stage 03 ---------------
+
+def _four_bar_newton_euler(model):
+    """The four-bar written body by body (Newton-Euler, by hand, not from the model's System):
+    3 links x (2 force + 1 moment) equations with the 8 pin-force components as unknowns, and
+    the loop closure at B as a holonomic constraint. Pins (stage 03's convention): F_O ground on
+    crank, F_A crank on coupler, F_B coupler on rocker, F_O4 ground on rocker."""
+    th1, th2, th3 = model.q
+    sym = {p.name: p.symbol for p in model.parameters}
+    L0, L1, L2, L3, g = (sym[k] for k in ("L0", "L1", "L2", "L3", "g"))
+    tau = model.inputs[0]
+    F = dynamicsymbols("F_O_x F_O_y F_A_x F_A_y F_B_x F_B_y F_O4_x F_O4_y")
+    FO, FA, FB, FO4 = (sp.Matrix(F[i:i + 2]) for i in range(0, 8, 2))
+    e = lambda th: sp.Matrix([sp.cos(th), sp.sin(th)])
+    n = lambda th: sp.Matrix([-sp.sin(th), sp.cos(th)])
+    cross = lambda r, f: r[0] * f[1] - r[1] * f[0]
+    O, D = sp.Matrix([0, 0]), sp.Matrix([L0, 0])
+    A = L1 * e(th1)
+    B = A + L2 * e(th2)
+    Bp = D + L3 * e(th3)
+    G = [O + sym["a1"] * e(th1) + sym["h1"] * n(th1), A + sym["a2"] * e(th2) + sym["h2"] * n(th2),
+         D + sym["a3"] * e(th3) + sym["h3"] * n(th3)]
+    weight = lambda m: sp.Matrix([0, -m * g])
+    # (forces on the link, at points) per link
+    loads = [[(O, FO), (A, -FA)], [(A, FA), (B, -FB)], [(D, FO4), (Bp, FB)]]
+    eqs = []
+    for i, (th, Gi, ld) in enumerate(zip((th1, th2, th3), G, loads, strict=True), start=1):
+        m, inertia = sym[f"m{i}"], sym[f"I{i}"]
+        force = sum((f for _, f in ld), sp.zeros(2, 1)) + weight(m)
+        eqs += list(m * Gi.diff(t, 2) - force)
+        moment = sum(cross(P - Gi, f) for P, f in ld) + (tau if i == 1 else 0)
+        eqs.append(inertia * th.diff(t, 2) - moment)
+    return eqs, list(B - Bp), list(F)
+
+
+def test_four_bar_through_the_general_reduction_equals_stage_03_at_random_states():
+    from course_lib import four_bar_dynamics as fbd
+    model = cl.four_bar()
+    eqs, closure, F = _four_bar_newton_euler(model)
+    params = [p.symbol for p in model.parameters]
+    ss = cl.statespace(eqs, list(model.q), [q.diff(t) for q in model.q], holonomic=closure,
+                       unknowns=F, inputs=list(model.inputs), parameters=params,
+                       defaults={p.name: p.default for p in model.parameters},
+                       stabilization=None)
+    dyn = fbd.numeric(model, stabilization=None)
+    rng = np.random.default_rng(14)
+    for k in range(6):
+        # random parameters (masses, inertias, offsets) around the defaults, a random state
+        # on the open branch and a random crank torque
+        pv = dyn.params() * rng.uniform(0.7, 1.3, len(params))
+        pv[[p.name for p in model.parameters].index("g")] = 9.81
+        branch = "open" if k % 2 else "crossed"
+        x = dyn.initial_state(rng.uniform(-np.pi, np.pi), rng.uniform(-8, 8), branch=branch, p=pv)
+        r = [rng.uniform(-0.5, 0.5)]
+        xdot, z = ss.solve(0.0, x, np.array(r), pv)
+        # stage 03's explicit reduced form (closed-form kinematics, M_r = N^T M N)
+        red = fbd.reduced_rhs(model, branch=branch, p=pv)(0.0, x[[0, 3]], r)
+        np.testing.assert_allclose(xdot[3], red[1], rtol=1e-9, atol=1e-9)
+        # stage 03's state space: all three accelerations, and the pin forces as outputs
+        qdd, _ = dyn.accelerations(0.0, x, r, pv)
+        np.testing.assert_allclose(xdot[3:], qdd, rtol=1e-9, atol=1e-9 * np.max(np.abs(qdd)))
+        out = dyn.outputs(0.0, x, r, pv)
+        mine = dict(zip((str(cl.to_plain(f)) for f in F), z, strict=True))
+        scale = max(abs(v) for v in mine.values())
+        for name, value in mine.items():
+            assert abs(value - out[name]) < 1e-9 * scale, (name, value, out[name])
