@@ -81,6 +81,8 @@ def test_yaw_rate_step_settles_to_the_bicycle_model(car):
 
 
 def test_wheel_loads_sum_to_the_weight(car, f):
+    """The model's vertical balance (module docstring): the loads carry the weight plus the
+    sprung mass's vertical inertia force, exactly; the weight alone in the steady turn."""
     p = car.parameter_values()
     d = car.defaults()
     steer = [PAPER_STEERING["delta_fl"], PAPER_STEERING["delta_fr"]]
@@ -88,15 +90,17 @@ def test_wheel_loads_sum_to_the_weight(car, f):
                       t_eval=np.linspace(0.0, 5.0, 201))
     total = sum(res.outputs[f"Fz_{w}"] for w in ("fl", "fr", "rl", "rr"))
     weight = (d["m_s"] + d["m_u"]) * d["g"]
-    # exactly: the road carries the weight plus the vertical inertia force of the rolling body,
-    # z_G = h_u + h_r + h_g cos(phi) (a second-order effect of the roll)
+    # z_G = h_u + h_r + h_g cos(phi), differentiated here by hand (phi'' from the rhs)
     phi, phid = res.q[:, 2], res.u[:, 2]
     phidd = np.array([f.rhs(t, x, np.array(steer), p)[5] for t, x in zip(res.t, res.x, strict=True)])
     zG_dd = -d["h_g"] * (np.cos(phi) * phid**2 + np.sin(phi) * phidd)
-    np.testing.assert_allclose(total, weight + d["m_s"] * zG_dd, rtol=1e-10)
-    # and the weight itself, to the size of that effect, at every sample
-    assert np.max(np.abs(total / weight - 1)) < 2e-5        # measured 7.9e-6
-    assert total[-1] == pytest.approx(weight, rel=1e-9)        # steady turn
+    np.testing.assert_allclose(res.outputs["a_z_G"], zG_dd, rtol=1e-9, atol=1e-12)
+    # exactly, at every output time
+    np.testing.assert_allclose(total, weight + d["m_s"] * res.outputs["a_z_G"], rtol=1e-12)
+    # the correction is second order in the roll: small, not zero, during the transient
+    share = np.abs(total / weight - 1)
+    assert 1e-7 < np.max(share) < 2e-5                         # measured 7.9e-6
+    assert total[-1] == pytest.approx(weight, rel=1e-9)        # steady turn: the weight
     # outer (right) wheels carry more in this left turn
     assert res.outputs["Fz_fr"][-1] > res.outputs["Fz_fl"][-1]
 

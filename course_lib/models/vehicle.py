@@ -50,6 +50,16 @@ accelerations and 10 unknowns. The four wheel loads of a rigid unsprung mass on 
 otherwise statically indeterminate; the per-axle balance (the paper's torsional-spring
 equation) is what fixes the left/right split of each axle.
 
+Vertical balance (a consequence of the exact roll kinematics, kept on purpose): ``G`` turns on a
+circle of radius ``h_g`` about the roll axis, so its height ``h_u + h_r + h_g cos(phi)`` changes
+at second order in the roll, ``z_G'' = -h_g (phi'' sin(phi) + phi'^2 cos(phi))``, and the road
+carries the weight plus that inertia force: ``Fz_fl + Fz_fr + Fz_rl + Fz_rr = (m_s + m_u) g +
+m_s z_G''``, exactly, at every instant (the output ``a_z_G`` is ``z_G''``). In a steady turn
+(``phi' = phi'' = 0``) the loads sum to the weight exactly; during the paper's transient the
+difference stays below 1e-5 of the weight. The small-roll shortcut of many textbook models
+(``z_G'' = 0``, ``G`` moving only sideways) is not made: it would contradict the rigid body's
+own kinematics, and Kane's equations and the Newton-Euler equations would no longer agree.
+
 Further assumptions: the roll axis is horizontal (the paper's ``eta = 0``); the two centres of
 mass lie at the same longitudinal position; no pitch or heave of the body, no roll steer or
 camber; the forward speed ``U`` and the cornering stiffnesses (absent from the paper's table)
@@ -272,8 +282,9 @@ def vehicle(*, tyres: str = "linear") -> Model:
         rate, ``phi`` the roll angle), inputs ``delta_fl, delta_fr`` (front steering angles, rad;
         the paper's are :data:`PAPER_STEERING`), the paper's parameters (module docstring).
         Outputs: the wheel loads ``Fz_fl, Fz_fr, Fz_rl, Fz_rr``, the axle lateral forces
-        ``Fy_f, Fy_r`` (along the vehicle's y axis), the drive force ``F_x`` and the lateral
-        acceleration ``a_y = v' + U r`` of ``O``.
+        ``Fy_f, Fy_r`` (along the vehicle's y axis), the drive force ``F_x``, the lateral
+        acceleration ``a_y = v' + U r`` of ``O`` and the vertical acceleration ``a_z_G`` of the
+        sprung mass's centre of mass (the loads sum to ``(m_s + m_u) g + m_s a_z_G``).
 
     Examples
     --------
@@ -351,4 +362,5 @@ def _outputs(v):
                               for w in WHEELS if w[0] == ax)
     out["F_x"] = z[unknowns[-1]]
     out["a_y"] = (v.O.acc(v.N).dot(v.B.y)).xreplace(v.rates)
+    out["a_z_G"] = (v.G.acc(v.N).dot(v.N.z)).xreplace(v.rates)
     return out
