@@ -171,3 +171,32 @@ def test_bad_inputs_have_clear_messages():
         vehicle(tyres="pacejka")
     with pytest.raises(TypeError, match="needs a model built by course_lib.models.vehicle"):
         vehicle_dae(cl.single_pendulum())
+
+
+def test_quantity_checks_of_stage_07(car):
+    """The vehicle's ``quantity`` references against closed forms written here."""
+    d = car.defaults()
+    k = d["K_phi_f"] + d["K_phi_r"]
+    gain = d["m_s"] * d["h_g"] / (k - d["m_s"] * d["g"] * d["h_g"])
+    assert cl.check.quantity(gain, car, name="roll_gain", rtol=1e-6).status == "pass"
+    wrong = cl.check.quantity(d["m_s"] * d["h_g"] / k, car, name="roll_gain")
+    assert wrong.status == "fail" and "moment of the weight" in wrong.diagnosis
+    wrong = cl.check.quantity(d["m_s"] * d["h_r"] / (k - d["m_s"] * d["g"] * d["h_r"]), car,
+                              name="roll_gain")
+    assert "roll centre h_r" in wrong.diagnosis
+    values = dict(a=1.2, b=1.8, C_alpha_f=5e4, C_alpha_r=7e4, U=15.0)
+    dd = {**d, **values}
+    m, L, U, delta = dd["m_s"] + dd["m_u"], 3.0, 15.0, 1e-3
+    K = m * (dd["b"] / (2 * dd["C_alpha_f"]) - dd["a"] / (2 * dd["C_alpha_r"])) / L
+    r_bicycle = U * delta / (L + K * U**2)
+    ok = cl.check.quantity(r_bicycle, car, name="steady_yaw_rate", amplitude=delta,
+                           parameters=values, rtol=1e-5)
+    assert ok.status == "pass"
+    wrong = cl.check.quantity(U * delta / L, car, name="steady_yaw_rate", amplitude=delta,
+                              parameters=values)
+    assert "kinematic yaw rate" in wrong.diagnosis
+    # the raw DAE's matrix: 3 kinematic rows and the 3 acceleration columns, 16 x 16
+    assert cl.check.quantity(6, car, name="raw_dae_rank").status == "pass"
+    assert "size of the matrix" in cl.check.quantity(16, car, name="raw_dae_rank").diagnosis
+    bad = cl.check.quantity(1.0, cl.single_pendulum(), name="roll_gain")
+    assert bad.status == "invalid" and "defined for the vehicle" in bad.message
