@@ -45,6 +45,9 @@ __all__ = ["numeric", "NumericModel", "SingularMassMatrixError", "c_source", "oc
 
 UNROLL_MAX = 6
 TRIG_MERGE_MAX = 3
+#: Outputs larger than this (``sympy.count_ops``) skip the trigonometric merge: on the vehicle's
+#: wheel loads (thousands of operations) it costs tens of seconds and saves little.
+TRIG_MERGE_OUTPUT_OPS = 2000
 COMPILED_MIN_N = 3
 BACKENDS = ("auto", "python", "c")
 
@@ -191,7 +194,9 @@ class NumericModel:
             exprs = {k: prep(v) for k, v in outputs.items()}
             sig = model_signature(eom, params, "_outputs")
             sig = Signature("_outputs", sig.arguments + (vector("a", list(eom.udot)),))
-            out = emit(exprs, sig, returns="dict", transform=prep.transform)
+            size = sum(sp.count_ops(e) for e in exprs.values())
+            out = emit(exprs, sig, returns="dict",
+                       transform=prep.transform if size <= TRIG_MERGE_OUTPUT_OPS else None)
             out_source = out.source + (f"\n\ndef outputs(t, x, r, p):\n    return _outputs(t, x, r, p, "
                                        f"rhs(t, x, r, p)[{self.nq}:])\n")
         else:
