@@ -19,10 +19,13 @@ __all__ = ["check", "codegen", "models", "viz", "notebooks", "linear", "lineariz
            "statespace", "StateSpace"]
 
 
+_LAZY_STAGE07 = ("dae", "solvers")   # stage 07: cl.dae, cl.solvers, loaded on first use
+
+
 def __getattr__(name):
     # viz (matplotlib, ipywidgets) and notebooks (nbformat) load on first use: importing them
     # eagerly adds about half a second to every kernel start, the grader's kernels included.
-    if name in ("viz", "notebooks", "control", "realtime"):
+    if name in ("viz", "notebooks", "control", "realtime") + _LAZY_STAGE07:
         import importlib
         module = importlib.import_module(f"{__name__}.{name}")
         globals()[name] = module
@@ -30,3 +33,4 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ += ["control", "realtime"]   # loaded on first use, as viz (python-control is slow to import)
+__all__ += ["dae", "solvers"]      # stage 07
