@@ -15,8 +15,8 @@ the samples at ``t_eval`` from the same quartic (cubic) dense output. So the acc
 the samples equal ``scipy.integrate.solve_ivp(..., method="RK45")``'s to round-off (the order of
 a few sums differs from NumPy's), and ``nfev`` counts the same evaluations.
 
-Why a hand-written loop: a stiff mode (the vehicle's roll, -337 1/s) limits an explicit
-method's step by stability, not accuracy, so a long run takes hundreds of thousands of steps;
+Why a hand-written loop: a stiff mode (the vehicle's roll, an eigenvalue near -1008 1/s)
+limits an explicit method's step by stability, not accuracy, so a long run takes hundreds of thousands of steps;
 SciPy's per-step cost (tens of microseconds of Python around each step, a Python call per stage)
 then dominates a right-hand side that costs well under a microsecond in C. No well-kept library
 offers SciPy's controller around a generated C function (SUNDIALS ARKODE has its own controller,
