@@ -10,8 +10,8 @@ form typed in here, with the plausible wrong values a student gives instead:
   moment of the rolled body left out (``m_s h_g / (K_f + K_r)``), the height of the roll
   centre ``h_r`` taken for the roll arm ``h_g``, or their sum.
 * ``steady_yaw_rate`` -- the yaw rate (rad/s) the vehicle settles to after a steering step of
-  ``amplitude`` rad on both front wheels. Mistake: the kinematic (neutral-steer) value
-  ``U delta / L``.
+  ``amplitude`` rad on both front wheels. Mistakes: the kinematic (neutral-steer) value
+  ``U delta / L``; one tyre's cornering stiffness per axle in the bicycle model.
 * ``raw_dae_rank`` -- the rank of the matrix of the raw DAE written as ``M(w) w' = F(w)`` with
   ``w = [q, q', reaction forces]``, the faulty step of handing it to an explicit ODE solver
   (:func:`course_lib.dae.naive_explicit`'s matrix). Mistake: its size.
@@ -105,6 +105,18 @@ def _kinematic_yaw_rate(model, params, *, amplitude=None):
     return float(params["U"]) * float(amplitude) / float(params["a"] + params["b"])
 
 
+def _single_tyre_yaw_rate(model, params, *, amplitude=None):
+    """The bicycle model with one tyre's cornering stiffness per axle (not the axle's two)."""
+    if amplitude is None:
+        return None
+    L = float(params["a"] + params["b"])
+    m = float(params["m_s"] + params["m_u"])
+    K = m * (float(params["b"]) / float(params["C_alpha_f"])
+             - float(params["a"]) / float(params["C_alpha_r"])) / L
+    U = float(params["U"])
+    return U * float(amplitude) / (L + K * U**2)
+
+
 def raw_dae_rank(model, params, *, amplitude=None):
     """Rank of the raw DAE's matrix for ``w = [q, q', z]`` at rest (module docstring)."""
     return _raw_matrix(model, params)[0]
@@ -151,7 +163,11 @@ QUANTITIES.update({
         related=(("kinematic", "Your value is the kinematic yaw rate U delta / L, which a vehicle "
                   "reaches only at very low speed: the tyres need slip angles to make the "
                   "lateral forces of the turn, and unless the axles' stiffnesses balance the "
-                  "weight distribution exactly (neutral steer) the vehicle under- or oversteers.", _kinematic_yaw_rate),)),
+                  "weight distribution exactly (neutral steer) the vehicle under- or oversteers.", _kinematic_yaw_rate),
+                 ("single_tyre", "Your value is the bicycle model with one tyre's cornering "
+                  "stiffness per axle: each axle has two tyres, so the bicycle's tyre has "
+                  "twice the stiffness (2 C_alpha), and the understeer gradient is half as "
+                  "large.", _single_tyre_yaw_rate))),
     "raw_dae_rank": Quantity(
         "raw_dae_rank", "rank of the raw DAE's matrix", "", raw_dae_rank,
         related=(("size", "Your value is the size of the matrix, not its rank: the reaction "
