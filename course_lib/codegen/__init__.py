@@ -46,8 +46,9 @@ __all__ = ["numeric", "NumericModel", "SingularMassMatrixError", "c_source", "oc
 UNROLL_MAX = 6
 TRIG_MERGE_MAX = 3
 #: Outputs larger than this (``sympy.count_ops``) skip the trigonometric merge: on the vehicle's
-#: wheel loads (thousands of operations) it costs tens of seconds and saves little.
-TRIG_MERGE_OUTPUT_OPS = 2000
+#: wheel loads (8,500 operations) it costs tens of seconds and saves little; every other
+#: catalogue model's outputs are below it (the four-bar's, the largest, about 1,500).
+TRIG_MERGE_OUTPUT_OPS = 5000
 COMPILED_MIN_N = 3
 BACKENDS = ("auto", "python", "c")
 
