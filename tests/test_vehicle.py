@@ -200,3 +200,20 @@ def test_quantity_checks_of_stage_07(car):
     assert "size of the matrix" in cl.check.quantity(16, car, name="raw_dae_rank").diagnosis
     bad = cl.check.quantity(1.0, cl.single_pendulum(), name="roll_gain")
     assert bad.status == "invalid" and "defined for the vehicle" in bad.message
+
+
+def test_vehicle_mistakes_are_diagnosed_in_the_wheel_loads(car):
+    """The vehicle provider's mistakes (models/mutations/vehicle.py) on the output check."""
+    import sympy as sp
+    from course_lib.models.mutations import catalogue, providers
+    assert providers(car) == ("core", "vehicle")
+    keys = {m.key for m in catalogue(car) if m.provider == "vehicle"}
+    assert keys == {"roll_arm_h_r", "roll_arm_from_unsprung", "load_transfer_half_track"}
+    assert not any(m.provider == "vehicle" for m in catalogue(cl.double_pendulum()))
+    Fz = car.outputs["Fz_fl"]
+    h_g, h_r, t_w = sp.symbols("h_g h_r t_w")
+    assert cl.check.output(Fz, car, name="Fz_fl").status == "pass"
+    wrong = cl.check.output(Fz.subs(h_g, h_r), car, name="Fz_fl")
+    assert wrong.status == "fail" and "roll centre h_r is taken for the roll arm" in wrong.diagnosis
+    wrong = cl.check.output(Fz.subs(t_w, t_w / 2), car, name="Fz_fl")
+    assert wrong.status == "fail" and "half the track" in wrong.diagnosis

@@ -47,6 +47,7 @@ from dataclasses import replace
 
 from .base import KINDS, Mutation, _angles, _subs, _Words, combine
 from .chain import _all_links, _angle_convention, _gravity_mutations, _inertia_mutations
+from .vehicle import FAMILIES as _VEHICLE, vehicle_mutations
 from .core import (_coriolis_mutations, _energy_mutations, _order_mutations,
                    _sign_and_load_mutations, _trig_mutations)
 
@@ -72,7 +73,7 @@ PROVIDERS = {
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
                     "families": ()},
     "parallel_platform": {"about": "a platform carried by several legs", "families": ()},
-    "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": ()},
+    "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": _VEHICLE},
 }
 _PROVIDER_OF = {family: name for name, entry in PROVIDERS.items() for family in entry["families"]}
 
@@ -136,6 +137,7 @@ def catalogue(model) -> tuple:
     out += _sign_and_load_mutations(W, model.eom, model)
     out += _trig_mutations(W, angles)
     out += _order_mutations(W)
+    out += vehicle_mutations(model)
     active = set(providers(model))
     normalised = []
     for mut in out:
