@@ -24,7 +24,7 @@ call), fixed-step integration (:mod:`course_lib.simulate`, :mod:`course_lib.solv
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import sympy as sp
@@ -139,6 +139,9 @@ def _ops(exprs):
 def reduce(dae: DAESystem) -> Reduction:
     """Eliminate the unknowns symbolically: the canonical explicit form of a :class:`DAESystem`.
 
+    The result is cached per process by the equations, coordinates and unknowns (the same
+    system reduced twice costs one elimination).
+
     Raises
     ------
     DAEError
@@ -177,7 +180,19 @@ def reduce(dae: DAESystem) -> Reduction:
         raise DAEError(f"{len(E)} equations for {len(acc)} accelerations and {len(z)} unknowns "
                        f"({', '.join(_names(z)) or 'none'}): give one equation per coordinate "
                        "and one per unknown.")
-    return _reduce(E, acc, z, dae)
+    key = (sp.ImmutableMatrix(E), sp.ImmutableMatrix(dae.q), sp.ImmutableMatrix(z))
+    done = _REDUCED.get(key)
+    if done is None:
+        done = _REDUCED[key] = _reduce(E, acc, z, dae)
+        while len(_REDUCED) > _REDUCED_MAX:
+            _REDUCED.pop(next(iter(_REDUCED)))
+    return replace(done, dae=dae)
+
+
+# the same equations are reduced once per process (a vehicle's outputs and a notebook's own
+# cl.dae.reduce(vehicle_dae(car)) share one symbolic elimination); oldest entries dropped first
+_REDUCED: dict = {}
+_REDUCED_MAX = 16
 
 
 def _reduce(E, acc, z, dae):
