@@ -81,6 +81,8 @@ def test_yaw_rate_step_settles_to_the_bicycle_model(car):
 
 
 def test_wheel_loads_sum_to_the_weight(car, f):
+    """The model's vertical balance (module docstring): the loads carry the weight plus the
+    sprung mass's vertical inertia force, exactly; the weight alone in the steady turn."""
     p = car.parameter_values()
     d = car.defaults()
     steer = [PAPER_STEERING["delta_fl"], PAPER_STEERING["delta_fr"]]
@@ -88,15 +90,17 @@ def test_wheel_loads_sum_to_the_weight(car, f):
                       t_eval=np.linspace(0.0, 5.0, 201))
     total = sum(res.outputs[f"Fz_{w}"] for w in ("fl", "fr", "rl", "rr"))
     weight = (d["m_s"] + d["m_u"]) * d["g"]
-    # exactly: the road carries the weight plus the vertical inertia force of the rolling body,
-    # z_G = h_u + h_r + h_g cos(phi) (a second-order effect of the roll)
+    # z_G = h_u + h_r + h_g cos(phi), differentiated here by hand (phi'' from the rhs)
     phi, phid = res.q[:, 2], res.u[:, 2]
     phidd = np.array([f.rhs(t, x, np.array(steer), p)[5] for t, x in zip(res.t, res.x, strict=True)])
     zG_dd = -d["h_g"] * (np.cos(phi) * phid**2 + np.sin(phi) * phidd)
-    np.testing.assert_allclose(total, weight + d["m_s"] * zG_dd, rtol=1e-10)
-    # and the weight itself, to the size of that effect, at every sample
-    assert np.max(np.abs(total / weight - 1)) < 2e-5        # measured 7.9e-6
-    assert total[-1] == pytest.approx(weight, rel=1e-9)        # steady turn
+    np.testing.assert_allclose(res.outputs["a_z_G"], zG_dd, rtol=1e-9, atol=1e-12)
+    # exactly, at every output time
+    np.testing.assert_allclose(total, weight + d["m_s"] * res.outputs["a_z_G"], rtol=1e-12)
+    # the correction is second order in the roll: small, not zero, during the transient
+    share = np.abs(total / weight - 1)
+    assert 1e-7 < np.max(share) < 2e-5                         # measured 7.9e-6
+    assert total[-1] == pytest.approx(weight, rel=1e-9)        # steady turn: the weight
     # outer (right) wheels carry more in this left turn
     assert res.outputs["Fz_fr"][-1] > res.outputs["Fz_fl"][-1]
 
@@ -167,3 +171,49 @@ def test_bad_inputs_have_clear_messages():
         vehicle(tyres="pacejka")
     with pytest.raises(TypeError, match="needs a model built by course_lib.models.vehicle"):
         vehicle_dae(cl.single_pendulum())
+
+
+def test_quantity_checks_of_stage_07(car):
+    """The vehicle's ``quantity`` references against closed forms written here."""
+    d = car.defaults()
+    k = d["K_phi_f"] + d["K_phi_r"]
+    gain = d["m_s"] * d["h_g"] / (k - d["m_s"] * d["g"] * d["h_g"])
+    assert cl.check.quantity(gain, car, name="roll_gain", rtol=1e-6).status == "pass"
+    wrong = cl.check.quantity(d["m_s"] * d["h_g"] / k, car, name="roll_gain")
+    assert wrong.status == "fail" and "moment of the weight" in wrong.diagnosis
+    wrong = cl.check.quantity(d["m_s"] * d["h_r"] / (k - d["m_s"] * d["g"] * d["h_r"]), car,
+                              name="roll_gain")
+    assert "roll centre h_r" in wrong.diagnosis
+    values = dict(a=1.2, b=1.8, C_alpha_f=5e4, C_alpha_r=7e4, U=15.0)
+    dd = {**d, **values}
+    m, L, U, delta = dd["m_s"] + dd["m_u"], 3.0, 15.0, 1e-3
+    K = m * (dd["b"] / (2 * dd["C_alpha_f"]) - dd["a"] / (2 * dd["C_alpha_r"])) / L
+    r_bicycle = U * delta / (L + K * U**2)
+    ok = cl.check.quantity(r_bicycle, car, name="steady_yaw_rate", amplitude=delta,
+                           parameters=values, rtol=1e-5)
+    assert ok.status == "pass"
+    wrong = cl.check.quantity(U * delta / L, car, name="steady_yaw_rate", amplitude=delta,
+                              parameters=values)
+    assert "kinematic yaw rate" in wrong.diagnosis
+    # the raw DAE's matrix: 3 kinematic rows and the 3 acceleration columns, 16 x 16
+    assert cl.check.quantity(6, car, name="raw_dae_rank").status == "pass"
+    assert "size of the matrix" in cl.check.quantity(16, car, name="raw_dae_rank").diagnosis
+    bad = cl.check.quantity(1.0, cl.single_pendulum(), name="roll_gain")
+    assert bad.status == "invalid" and "defined for the vehicle" in bad.message
+
+
+def test_vehicle_mistakes_are_diagnosed_in_the_wheel_loads(car):
+    """The vehicle provider's mistakes (models/mutations/vehicle.py) on the output check."""
+    import sympy as sp
+    from course_lib.models.mutations import catalogue, providers
+    assert providers(car) == ("core", "vehicle")
+    keys = {m.key for m in catalogue(car) if m.provider == "vehicle"}
+    assert keys == {"roll_arm_h_r", "roll_arm_from_unsprung", "load_transfer_half_track"}
+    assert not any(m.provider == "vehicle" for m in catalogue(cl.double_pendulum()))
+    Fz = car.outputs["Fz_fl"]
+    h_g, h_r, t_w = sp.symbols("h_g h_r t_w")
+    assert cl.check.output(Fz, car, name="Fz_fl").status == "pass"
+    wrong = cl.check.output(Fz.subs(h_g, h_r), car, name="Fz_fl")
+    assert wrong.status == "fail" and "roll centre h_r is taken for the roll arm" in wrong.diagnosis
+    wrong = cl.check.output(Fz.subs(t_w, t_w / 2), car, name="Fz_fl")
+    assert wrong.status == "fail" and "half the track" in wrong.diagnosis

@@ -57,6 +57,7 @@ from .core import (
 )
 from .spatial import spatial_mutations
 from .parallel_platform import FAMILIES, platform_mutations
+from .vehicle import FAMILIES as _VEHICLE, vehicle_mutations
 
 __all__ = ["Mutation", "catalogue", "combine", "providers", "KINDS", "PROVIDERS"]
 
@@ -81,7 +82,7 @@ PROVIDERS = {
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
                     "families": CLOSED_LOOP_FAMILIES},
     "parallel_platform": {"about": "a platform carried by several legs", "families": FAMILIES},
-    "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": ()},
+    "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": _VEHICLE},
 }
 _PROVIDER_OF = {family: name for name, entry in PROVIDERS.items() for family in entry["families"]}
 
@@ -151,6 +152,8 @@ def catalogue(model) -> tuple:
     out += platform_mutations(W, model)
     if "closed_loop" in active:
         out += closed_loop_mutations(model, W)
+    if "vehicle" in active:
+        out += vehicle_mutations(model)
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)
