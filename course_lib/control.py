@@ -494,22 +494,29 @@ class SwingUp:
     """Energy pumping (Astrom & Furuta) that hands over to a state feedback near upright.
 
     The pendulum's energy ``E = J_p theta2'^2/2 + m2 g a2 (1 - cos theta2)`` (``J_p`` its inertia
-    about the pivot, ``E = 2 m2 g a2`` upright at rest) changes as ``E' ~= -M12 theta2'
-    theta1''``; the arm acceleration ``theta1'' = gain (E_up - E) sign(-M12 theta2')`` (clipped to
-    ``max_acc``) therefore drives ``E`` to ``E_up``, and the voltage that gives it comes from the
-    model's own ``theta1'' = alpha1 + beta1 r``. Within ``switch`` rad of upright the
-    ``catch`` controller (LQR) takes over.
+    about the pivot, ``E_up = 2 m2 g a2`` upright at rest) changes as ``E' = theta2' (W -
+    M12 theta1'')``, ``W`` the pendulum row's centrifugal and friction terms. The arm
+    acceleration ``theta1'' = max_acc sat(gain (E_up - E)/E_up) sign(-M12 theta2')`` is the
+    largest pumping rate the input allows while the energy is short (``sat`` clips to [-1, 1]; it
+    brakes when the energy overshoots); the voltage that asks for it comes from the model's own
+    ``theta1'' = alpha1 + beta1 r`` and is clipped to ``limit``. With ``max_acc`` above what the
+    motor can give, the law is bang-bang on the sign of ``-M12 theta2'``: at every instant the
+    input that raises ``E`` fastest. Within ``switch`` rad of upright the ``catch`` controller
+    (LQR) takes over.
 
-    Limits found in the tests: with the catalogue's pendulum damping (``b2 = 5e-4``, damping
-    ratio 0.18) and +-10 V the pendulum's friction takes out as much as the arm can pump and
-    the energy settles near 55 % of upright; with a lighter bearing (``b2 = 5e-5``) the
-    pendulum is caught after about two seconds.
+    Limits found in the tests: the pendulum's viscous friction takes ``b2 theta2'^2`` out, the
+    arm can put in at most ``|M12 theta2'| theta1''_max`` with ``theta1''_max`` ~ 100 1/s^2 at
+    +-10 V (less as the arm speeds up, the arm friction ``b1`` and the back-emf eating the
+    motor's torque). With the catalogue's pendulum damping ``b2 = 5e-4 N m s/rad`` (damping ratio
+    0.18: a swing from upright to upright loses ``8 b2 omega0`` ~ 0.043 J, more than the 0.030 J
+    of upright energy) the two balance at a swing of about 100 degrees and no law of this family
+    gets further; with ``b2 = 4e-4`` the pendulum is caught in a few seconds.
     """
 
     io: IOLinearization
     catch: StateFeedback
     gain: float = 50.0
-    max_acc: float = 200.0
+    max_acc: float = 1000.0
     arm_damping: float = 0.0
     switch: float = 0.35
     limit: float | None = None
@@ -520,8 +527,11 @@ class SwingUp:
         v = dict(zip(pl.numeric.parameter_names, pl.p, strict=True))
         x = np.zeros(pl.n_states)
         M0 = pl.numeric.mass_matrix(x, pl.p)
-        return M0[1, 1], v["m2"] * v["g"] * v["a2"], feedback_linearization(
-            pl.model, output="theta1", p=dict(v)), M0[0, 1]
+        Jp, mga = M0[1, 1], v["m2"] * v["g"] * v["a2"]
+        # The last rise from the bottom to upright loses int b2 theta2' dtheta2 = 4 b2 omega0
+        # (theta2' = 2 omega0 cos(theta2/2) on the separatrix): the pump aims that much higher.
+        target = 2 * mga + 4 * v.get("b2", 0.0) * np.sqrt(mga / Jp)
+        return Jp, mga, feedback_linearization(pl.model, output="theta1", p=dict(v)), target
 
     def energy(self, x):
         """``E`` of the pendulum (J), 0 hanging at rest."""
@@ -532,18 +542,13 @@ class SwingUp:
         if abs(_wrap(x[1] - np.pi)) < self.switch:
             return self.catch(t, x)
         pl = self.io.plant
-        Jp, mga, arm, M0_12 = self._pendulum
+        _, mga, arm, target = self._pendulum
         M = pl.numeric.mass_matrix(x, pl.p)
-        # E' = theta2' (W - M12 theta1''), W = the pendulum row's forcing without gravity: the
-        # centrifugal pull of the turning arm and the pivot friction (which, at the QUBE's
-        # b2, dissipates more than a bare energy law can pump). theta1'' = W/M12 cancels both
-        # (clipped with the rest: near M12 = 0, the pendulum horizontal, it cannot); the rest
-        # pumps.
-        W = pl.numeric.forcing(0.0, x, np.zeros(1), pl.p)[1] + mga * np.sin(x[1])
-        cancel = W / M[0, 1] if abs(M[0, 1]) > 1e-9 * abs(M0_12) else 0.0
+        # copysign: at rest (theta2' = 0) it still gives a direction, so the pump starts itself.
         push = np.copysign(1.0, -M[0, 1] * x[3])
-        acc = np.clip(cancel + self.gain * (2 * mga - self.energy(x)) / mga * push
-                      - self.arm_damping * x[2], -self.max_acc, self.max_acc)
+        deficit = (target - self.energy(x)) / (2 * mga)
+        acc = (self.max_acc * np.clip(self.gain * deficit, -1.0, 1.0) * push
+               - self.arm_damping * x[2])
         a, b = arm.evaluate(x)
         return _clip(np.array([(acc - a) / b]), self.limit)
 

@@ -151,21 +151,46 @@ def test_cascade_keeps_pendulum_and_arm_bounded_for_20_seconds():
         C.Cascade.design(io, omega_inner=5.0, omega_outer=2.0)
 
 
-def test_swing_up_from_hanging_reaches_upright_and_stays():
-    # At the catalogue's pendulum damping b2 = 5e-4 (damping ratio 0.18) the energy law with
-    # +-10 V stalls near 55 % of the upright energy; a lighter bearing (b2 = 5e-5) is used here.
-    pl = C.plant(model(), p={"b2": 5e-5})
+def swing_up_run(b2):
+    pl = C.plant(model(), p={"b2": b2})
     catch = C.lqr(pl.linearize(UP), Q, R, limit=10.0)
-    ctrl = C.SwingUp(C.feedback_linearization(model(), p={"b2": 5e-5}), catch, limit=10.0)
+    ctrl = C.SwingUp(C.feedback_linearization(model(), p={"b2": b2}), catch, limit=10.0)
     res = pl.simulate([0.0, 0.0, 0.0, 0.0], (0.0, 20.0), ctrl, t_eval=np.linspace(0, 20, 2001),
                       max_step=0.005)
     err = np.abs((res.x[:, 1] - np.pi + np.pi) % (2 * np.pi) - np.pi)
+    return pl, ctrl, res, err
+
+
+@pytest.mark.parametrize("b2", [4e-4, 5e-5])
+def test_swing_up_from_hanging_reaches_upright_and_stays(b2):
+    _, ctrl, res, err = swing_up_run(b2)
     caught = np.argmax(err < ctrl.switch)
     assert 0 < caught and res.t[caught] < 10.0
     assert np.all(err[caught:] < ctrl.switch)                # stays once caught
     assert err[-1] < 1e-6 and np.max(np.abs(res.r)) <= 10.0
-    E = np.array([ctrl.energy(x) for x in res.x[:caught]])
-    assert E[-1] == pytest.approx(2 * 0.024 * 9.81 * 0.0645, rel=0.1)
+
+
+def test_swing_up_at_the_catalogue_pendulum_damping_stalls_near_100_degrees():
+    """b2 = 5e-4 (the catalogue's): pumping at +-10 V balances the pendulum's friction.
+
+    Independent of the law: the friction loss of one swing from upright to upright is
+    int b2 theta2' dtheta2 over the free pendulum's separatrix, 8 b2 omega0, more than the
+    upright energy 2 m2 g a2; the pump saturates the voltage and the swing stops growing.
+    """
+    catalogue = dict(zip(plant().numeric.parameter_names, plant().p, strict=True))
+    pl, ctrl, res, err = swing_up_run(catalogue["b2"])
+    v = dict(zip(pl.numeric.parameter_names, pl.p, strict=True))
+    assert v["b2"] == 5e-4
+    Jp = pl.numeric.mass_matrix(np.zeros(4), pl.p)[1, 1]
+    mga = v["m2"] * v["g"] * v["a2"]
+    w0 = np.sqrt(mga / Jp)
+    phi = np.linspace(-np.pi, np.pi, 20001)                   # the separatrix, by quadrature
+    speed = np.sqrt(2 * mga * (1 + np.cos(phi)) / Jp)
+    loss = v["b2"] * np.trapezoid(speed, phi)
+    assert loss == pytest.approx(8 * v["b2"] * w0, rel=1e-6) and loss > 2 * mga
+    swing = np.degrees(np.pi - err)
+    assert 95.0 < np.max(swing) < 110.0 and np.all(err > ctrl.switch)
+    assert np.mean(np.abs(res.r) > 9.999) > 0.5              # the voltage is at its limit
 
 
 def test_torque_sensitivity_to_pendulum_mass_symbolic_numeric_and_by_hand():
