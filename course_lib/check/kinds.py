@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import control as _control
 from .compare import ATOL, RTOL, compare_verdict
 from .derived import (constraint_jacobian_at, constraint_jacobian_values,
                       judge_constraint_jacobian, judge_coriolis, judge_output, judge_quantity)
@@ -463,6 +464,7 @@ KINDS = {
         options={"rtol": RTOL, "atol": ATOL, "symbols": [], "domain": {}, "confirm": "auto",
                  "timeout": 1.0}),
 }
+KINDS["lqr_gain"] = _control.entry(Kind)  # the LQR gain (stage 06): course_lib/check/control.py
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 

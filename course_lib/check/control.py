@@ -1,0 +1,377 @@
+"""The LQR-gain check kind: is a state-feedback gain ``K`` (``r = -K x``) the one asked for?
+
+A gain is judged by what it does, not by its digits: the closed loop ``x' = (A - B K) x`` of the
+model's own linearization about the question's equilibrium (``[A | B]`` by complex steps at the
+model's default parameters, :meth:`course_lib.check.reference.Reference.linearization`) must be
+stable; with weights ``Q, R`` (the student's, given with the answer, or the question's options) it
+must also be *the* optimal gain: the cost matrix of the gain itself, ``P_K`` from the Lyapunov
+equation ``(A - BK)' P_K + P_K (A - BK) + Q + K'RK = 0``, satisfies the Riccati equation exactly
+when ``K = R^-1 B' P_K`` (the relative residual ``|K - R^-1 B' P_K| / |K|`` is reported); what is
+compared with ``cost_rtol`` is what the residual costs: the largest relative excess of
+``x0' P_K x0`` over the optimum ``x0' P x0`` (the Riccati solution), which grows with the square
+of the gain's error. So a gain from another (equally right) route -- ``control.lqr``, ``scipy``'s
+Riccati solver, a hand-written Newton-Kleinman iteration -- passes, and rounding to a few digits
+fails only as far as it changes the closed loop.
+
+Written here because no library judges a gain: python-control computes one (``control.lqr``),
+and SciPy solves the Lyapunov equation (:func:`scipy.linalg.solve_continuous_lyapunov`); the
+diagnoses are the course's. A wrong gain is explained by the mistake whose gain it is:
+
+* the sign convention (``r = +K x``: ``-K`` is right);
+* the linearization about another equilibrium (hanging instead of upright), with the measured
+  closed-loop pole it leaves in the right half plane;
+* ``R`` scaled (or, for ``Q = q I``, ``Q`` and ``R`` swapped): the factor found by a
+  one-dimensional search of the weight ratio;
+* ``A, B`` of a wrong linearization: the linearization mistakes of :mod:`.dynamics` and the
+  mutations of the model's providers (:mod:`course_lib.models.mutations`, those marked for the
+  ``linearization`` check), each turned into its LQR gain with the same ``Q, R``.
+
+What it does not do: judge the gain of a plant with the motor current as a state (the state is
+``x = [q, q']`` of the mechanics), or an output feedback.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+import sympy as sp
+from scipy.optimize import minimize_scalar
+
+from .dynamics import _equilibrium, _linear_mutations
+from .normalize import AnswerError, is_unanswered
+from .result import make_result
+
+__all__ = ["judge_lqr_gain", "entry", "DOC"]
+
+DOC = """Check a state-feedback gain ``K`` for ``r = -K x`` (the LQR gain), state ``x = [q, q']``.
+
+    Parameters
+    ----------
+    answer : array (m, 2n) or (2n,), list, Matrix; ``control.lqr``'s ``(K, S, E)``; or the
+        design with its weights, ``{"K": K, "Q": Q, "R": R}`` or ``(K, Q, R)``
+        Numbers (the gain at the model's default parameter values).
+    model : Model
+    **options
+        ``equilibrium`` (dict by name or sequence; default all zero), ``inputs0``; ``Q``, ``R``:
+        the question's weights when the answer carries none (without any weights, any gain that
+        stabilizes the linearization passes); ``cost_rtol`` (1e-5): how much more than the
+        optimum your gain may cost, ``max over x0 of (x0' P_K x0 - x0' P x0) / x0' P x0``, with
+        ``P_K`` the cost matrix of your gain and ``P`` the Riccati solution (the Furuta
+        pendulum's gain rounded to two decimals passes, 1 % off fails).
+
+    Examples
+    --------
+    >>> import numpy as np, sympy as sp, control, course_lib as cl
+    >>> model = cl.furuta_pendulum()
+    >>> up = cl.linearize(model, {"theta2": sp.pi})
+    >>> Q, R = np.diag([5.0, 10.0, 0.1, 0.1]), np.array([[1.0]])
+    >>> K, S, E = control.lqr(up.A, up.B, Q, R)
+    >>> lqr_gain({"K": K, "Q": Q, "R": R}, model, equilibrium={"theta2": sp.pi}).status
+    'pass'
+    >>> print(lqr_gain({"K": -K, "Q": Q, "R": R}, model,
+    ...                equilibrium={"theta2": sp.pi}).diagnosis)  # doctest: +ELLIPSIS
+    Your gain has the opposite sign: it is the LQR gain for r = +K x. ...
+    """
+
+
+# --- reading the answer --------------------------------------------------------------------------
+def _numbers(value, what):
+    if is_unanswered(value):
+        raise AnswerError("unanswered", f"not answered yet: replace `...` by your {what}.")
+    if isinstance(value, str):
+        raise AnswerError("invalid", f"your {what} is text; give numbers (a NumPy array).")
+    if isinstance(value, sp.MatrixBase):
+        value = value.tolist()
+    try:
+        arr = np.array(value, dtype=object)
+    except Exception:  # noqa: BLE001 - ragged nesting
+        raise AnswerError("invalid", f"your {what} is not a rectangular array of numbers.") \
+            from None
+    if arr.dtype == object and arr.ndim and any(isinstance(v, (list, tuple)) for v in
+                                                 arr.ravel()):
+        raise AnswerError("invalid", f"your {what} is not a rectangular array of numbers.")
+    out = np.empty(arr.shape)
+    for idx, v in np.ndenumerate(arr):
+        if isinstance(v, sp.Basic) and v.free_symbols:
+            names = ", ".join(sorted(str(s) for s in v.free_symbols))
+            raise AnswerError("invalid", f"your {what} contains {names}: a gain is numbers, at "
+                                         "the model's default parameter values "
+                                         "(model.defaults()); compute it from the numeric A, B.")
+        try:
+            c = complex(v)
+        except (TypeError, ValueError):
+            raise AnswerError("invalid", f"your {what} holds {type(v).__name__} "
+                                         f"{str(v)[:40]!r}, not a number.") from None
+        if abs(c.imag) > 1e-12 * max(abs(c.real), 1.0) or not np.isfinite(c.real):
+            raise AnswerError("invalid", f"your {what} holds {v}, not a finite real number.")
+        out[idx] = c.real
+    return out
+
+
+def _parts(answer):
+    """``(K, Q, R)`` of an answer (Q, R None when it carries no weights)."""
+    if isinstance(answer, dict):
+        unknown = sorted(str(k) for k in answer if k not in ("K", "Q", "R"))
+        if unknown or "K" not in answer:
+            raise AnswerError("invalid", "give the design as {'K': K, 'Q': Q, 'R': R} (or the "
+                                         "gain K alone)" + (f"; unknown key {unknown[0]!r}."
+                                                            if unknown else "."))
+        if ("Q" in answer) != ("R" in answer):
+            raise AnswerError("invalid", "give both weights Q and R with the gain, or neither.")
+        return answer["K"], answer.get("Q"), answer.get("R")
+    if isinstance(answer, tuple) and len(answer) == 3:
+        return answer          # (K, Q, R) or control.lqr's (K, S, E): told apart by the shapes
+    if hasattr(answer, "K") and not isinstance(answer, (np.ndarray, sp.Basic, list)):
+        raise AnswerError("invalid", f"give the gain as numbers: {type(answer).__name__}.K "
+                                     "(an array), or {'K': ctrl.K, 'Q': Q, 'R': R} with your "
+                                     "weights.")
+    return answer, None, None
+
+
+def _read(answer, nx, m):
+    K, Q, R = _parts(answer)
+    if Q is not None and np.size(R) == nx and np.shape(Q) == (nx, nx) and nx != m * m:
+        Q = R = None                       # control.lqr's (K, S, E): the gain alone
+    K = _numbers(K, "gain K")
+    if K.ndim == 1 and m == 1:
+        K = K[None, :]
+    if K.ndim != 2 or K.shape != (m, nx):
+        if K.ndim == 2 and K.shape == (nx, m):
+            raise AnswerError("invalid", f"K must be {m}x{nx} (one row per input, one column per "
+                                         f"state); yours is {nx}x{m}: transpose it (K.T).")
+        raise AnswerError("invalid", f"K must be {m}x{nx} (one row per input, one column per state "
+                                     f"of x = [q, q']); yours has shape {K.shape}.")
+    if Q is not None:
+        Q, R = _weights(_numbers(Q, "weight Q"), _numbers(R, "weight R"), nx, m)
+    return K, Q, R
+
+
+def _weights(Q, R, nx, m):
+    Q, R = np.atleast_2d(Q), np.atleast_2d(R)
+    if Q.shape != (nx, nx):
+        raise AnswerError("invalid", f"Q must be {nx}x{nx} (one row and column per state); "
+                                     f"yours is {Q.shape[0]}x{Q.shape[1]}.")
+    if R.shape != (m, m):
+        raise AnswerError("invalid", f"R must be {m}x{m} (one per input); yours is "
+                                     f"{R.shape[0]}x{R.shape[1]}.")
+    if not np.allclose(Q, Q.T) or np.min(np.linalg.eigvalsh((Q + Q.T) / 2)) < -1e-12:
+        raise AnswerError("invalid", "Q must be symmetric and positive semidefinite "
+                                     "(x'Qx >= 0 for every state).")
+    if not np.allclose(R, R.T) or np.min(np.linalg.eigvalsh((R + R.T) / 2)) <= 0:
+        raise AnswerError("invalid", "R must be symmetric and positive definite (every input "
+                                     "costs something).")
+    return Q, R
+
+
+# --- the judgement -------------------------------------------------------------------------------
+def _ab(ref, equilibrium, inputs0, mutation=None):
+    n, m = ref.n, len(ref.inputs)
+    v = ref.linearization(equilibrium, inputs0, mutation, at_defaults=True)
+    if v is None:
+        return None
+    AB = np.asarray(v).reshape(2 * n, 2 * n + m, -1)[..., 0].real
+    if not np.isfinite(AB).all():
+        return None
+    return AB[:, :2 * n], AB[:, 2 * n:]
+
+
+def _cost_matrix(A, B, K, Q, R):
+    """``P_K``: ``J = x0' P_K x0`` of the loop ``r = -K x`` (None if it is not stable)."""
+    Acl = A - B @ K
+    if np.max(np.linalg.eigvals(Acl).real) >= 0:
+        return None
+    return sla.solve_continuous_lyapunov(Acl.T, -(Q + K.T @ R @ K))
+
+
+def _residual(A, B, K, Q, R):
+    """``|K - R^-1 B' P_K| / |K|`` (inf for a gain that does not stabilize)."""
+    P = _cost_matrix(A, B, K, Q, R)
+    if P is None:
+        return np.inf
+    return float(np.linalg.norm(K - np.linalg.solve(R, B.T @ P)) / max(np.linalg.norm(K), 1e-300))
+
+
+def _excess(A, B, K, Q, R):
+    """The largest relative extra cost of ``K`` over the optimum, over all initial states:
+    ``max (x0' P_K x0 - x0' P x0) / x0' P x0`` (inf for a gain that does not stabilize)."""
+    P_K, P = _cost_matrix(A, B, K, Q, R), _riccati(A, B, Q, R)
+    if P_K is None or P is None:
+        return np.inf
+    try:
+        return float(max(sla.eigh(P_K - P, P, eigvals_only=True).max(), 0.0))
+    except (np.linalg.LinAlgError, ValueError):   # P only semidefinite: compare norms
+        return float(np.linalg.norm(P_K - P) / np.linalg.norm(P))
+
+
+def _riccati(A, B, Q, R):
+    try:
+        return sla.solve_continuous_are(A, B, Q, R)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+
+
+def _lqr(A, B, Q, R):
+    P = _riccati(A, B, Q, R)
+    return None if P is None else np.linalg.solve(R, B.T @ P)
+
+
+def _poles_text(A, B, K):
+    poles = np.linalg.eigvals(A - B @ K)
+    worst = poles[np.argmax(poles.real)]
+    return worst, (f"{worst.real:.3g}" + (f" {'+' if worst.imag > 0 else '-'} "
+                                          f"{abs(worst.imag):.3g}j" if abs(worst.imag) > 1e-9
+                                          else ""))
+
+
+def _same(K, other, tol):
+    return other is not None and np.linalg.norm(K - other) <= tol * max(np.linalg.norm(other),
+                                                                        1e-300)
+
+
+def judge_lqr_gain(kind, answer, ref, opts, meta):
+    """The judge of the ``lqr_gain`` kind (see the module docstring)."""
+    ref.require_eom(kind.label)
+    n, m = ref.n, len(ref.inputs)
+    if m == 0:
+        _numbers(_parts(answer)[0], "gain K")     # what is wrong with the answer comes first
+        raise AnswerError("invalid", "this model has no inputs: there is no gain to check "
+                                     "(this is a problem in the question itself).")
+    K, Q, R = _read(answer, 2 * n, m)
+    if Q is None and opts.get("Q") is not None:
+        Q, R = _weights(_numbers(opts["Q"], "question's Q"), _numbers(opts["R"], "question's R"),
+                        2 * n, m)
+    equilibrium, inputs0 = _equilibrium(ref, opts)
+    A, B = _ab(ref, equilibrium, inputs0)
+    tol = float(opts["cost_rtol"])
+    worst, worst_text = _poles_text(A, B, K)
+    stable = worst.real < 0
+    details = {"closed_loop_poles": [complex(p) for p in np.linalg.eigvals(A - B @ K)],
+               "weights": Q is not None}
+    if Q is not None:
+        res, extra = _residual(A, B, K, Q, R), _excess(A, B, K, Q, R)
+        details.update(riccati_residual=res, extra_cost=extra)
+        if extra <= tol:
+            return make_result("pass", f"correct: the closed loop is stable (slowest pole "
+                                       f"{worst_text} 1/s) and K = R^-1 B' P_K with P_K the "
+                                       f"cost matrix of your gain (relative residual "
+                                       f"{res:.1e}): the LQR gain of your Q and R.", meta,
+                               equivalent=True, details=details)
+        if stable:
+            message = (f"K stabilizes the loop but is not the LQR gain of these Q and R: "
+                       f"|K - R^-1 B' P_K| is {res:.2g} of |K|, and from some initial states "
+                       f"its cost x0' P_K x0 is {_percent(extra)} above the optimum (allowed "
+                       f"{_percent(tol)}).")
+        else:
+            message = (f"with r = -K x the closed loop is unstable: it has a pole at "
+                       f"{worst_text} 1/s.")
+    else:
+        if stable:
+            return make_result("pass", f"correct: K stabilizes the linearization (slowest "
+                                       f"closed-loop pole {worst_text} 1/s).", meta,
+                               equivalent=True, details=details)
+        message = f"with r = -K x the closed loop is unstable: it has a pole at {worst_text} 1/s."
+    diagnosis = None
+    if opts["diagnose"]:
+        diagnosis = _diagnose(ref, K, Q, R, A, B, equilibrium, inputs0, tol, details)
+    return make_result("fail", message, meta, diagnosis=diagnosis, details=details)
+
+
+def _percent(x):
+    return f"{100 * x:.2g} %" if np.isfinite(x) else "infinitely"
+
+
+def _ok(A, B, K, Q, R, tol):
+    if Q is None:
+        return np.max(np.linalg.eigvals(A - B @ K).real) < 0
+    return _excess(A, B, K, Q, R) <= tol
+
+
+def _diagnose(ref, K, Q, R, A, B, equilibrium, inputs0, tol, details):
+    if _ok(A, B, -K, Q, R, tol):
+        details["matched"] = "sign"
+        return ("Your gain has the opposite sign: it is the LQR gain for r = +K x. The course "
+                "(and python-control, MATLAB's lqr) writes r = -K x: use -K, or apply "
+                "r = -K x with your K negated.")
+    muts = _linear_mutations(ref, equilibrium)
+    for mutation in muts:
+        if not mutation.key.startswith("lin:equilibrium"):
+            continue
+        other = _shifted(ref, mutation, equilibrium, inputs0)
+        if other is None:
+            continue
+        A2, B2 = other
+        if _ok(A2, B2, K, Q, R, max(tol, 1e-4)):
+            details["matched"] = mutation.key
+            _, text = _poles_text(A, B, K)
+            about = mutation.title.replace("the linearization is ", "", 1)
+            return (f"Your gain is designed for the wrong equilibrium: it is "
+                    f"{'the LQR gain' if Q is not None else 'a stabilizing gain'} of the "
+                    f"linearization {about}. "
+                    f"Applied where the question asks, it leaves a closed-loop pole at {text} 1/s: "
+                    "linearize about the equilibrium you want to hold (gravity's terms in A "
+                    "change sign between hanging and upright).")
+    if Q is None:
+        return None
+    scaled = _scaled(A, B, K, Q, R, tol)
+    if scaled is not None:
+        details["matched"] = "weights"
+        return scaled
+    pool = [mu for mu in muts if not mu.key.startswith("lin:equilibrium")]
+    pool += [mu for mu in ref.catalogue() if "linearization" in mu.kinds]
+    if ref.n > 1:   # the columns of K in the order [q1, q1', q2, q2', ...]
+        perm = _interleave_order(ref.n)
+        if _ok(A, B, K[:, np.argsort(perm)], Q, R, tol):
+            details["matched"] = "lin:interleaved"
+            return (f"Your gain is for the state ordered [q1, q1', q2, q2', ...]; the course's "
+                    f"state is x = [q, q'] = ({', '.join(ref.q + ref.rates)}): reorder the "
+                    "columns of K.")
+    for mutation in pool:
+        if mutation.linear == "interleaved":
+            continue
+        wrong = _ab(ref, equilibrium, inputs0, mutation)
+        if wrong is None:
+            continue
+        A2, B2 = wrong
+        if _same(K, _lqr(A2, B2, Q, R), max(tol, 1e-4)):
+            details["matched"] = mutation.key
+            return (f"Your gain is the LQR gain of A and B of the model in which "
+                    f"{mutation.title}. {mutation.explanation}")
+    return None
+
+
+def _shifted(ref, mutation, equilibrium, inputs0):
+    """``A, B`` about the equilibrium the mutation moves to (its angles shifted by pi)."""
+    shifted = [v + (np.pi if q in {str(k) for k in mutation.subs} else 0.0)
+               for q, v in zip(ref.q, equilibrium, strict=False)]
+    return _ab(ref, shifted, inputs0)
+
+
+def _interleave_order(n):
+    return [i // 2 + (n if i % 2 else 0) for i in range(2 * n)]
+
+
+def _scaled(A, B, K, Q, R, tol):
+    """The factor ``c`` for which ``K`` is the LQR gain of ``(Q, c R)``, told as a mistake."""
+    def miss(logc):
+        return min(_residual(A, B, K, Q, R * 10.0 ** logc), 1e6)
+
+    best = minimize_scalar(miss, bounds=(-8.0, 8.0), method="bounded",
+                           options={"xatol": 1e-10})
+    if not best.success or miss(best.x) > 1e-4 or abs(best.x) < 1e-3:
+        return None
+    c = 10.0 ** best.x
+    q, r = Q[0, 0], R[0, 0]
+    if R.shape == (1, 1) and np.allclose(Q, q * np.eye(len(Q))) and q > 0 and \
+            abs(np.log10(c) - 2 * np.log10(q / r)) < 1e-3:
+        return (f"Your gain is the LQR gain with Q and R swapped (Q = {r:g} I, R = {q:g}). Q "
+                "weighs the states (one entry per state), R the input.")
+    return (f"Your gain is the LQR gain of your Q with R multiplied by {c:.4g} (or Q divided by "
+            f"it): only the ratio of the weights matters, and yours is off by that factor. "
+            "Use the R you chose (a larger R: gentler inputs, a slower loop).")
+
+
+def entry(Kind):
+    """The :data:`~course_lib.check.kinds.KINDS` entry of this kind (``Kind`` passed in, so
+    that :mod:`.kinds` imports this module and not the other way round)."""
+    return Kind("lqr_gain", "LQR gain", judge_lqr_gain, prefix="K",
+                options={"equilibrium": None, "inputs0": None, "Q": None, "R": None,
+                         "cost_rtol": 1e-5}, doc=DOC)
