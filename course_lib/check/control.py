@@ -375,3 +375,78 @@ def entry(Kind):
     return Kind("lqr_gain", "LQR gain", judge_lqr_gain, prefix="K",
                 options={"equilibrium": None, "inputs0": None, "Q": None, "R": None,
                          "cost_rtol": 1e-5}, doc=DOC)
+
+
+# --- the measured consequences of the stage's faulty steps (entries of analysis.QUANTITIES) ------
+#: The lab's design the measured quantities use: weights, the amplifier's limit, the designed
+#: rate of the feedback-linearized pendulum, and how long each run lasts (s).
+LAB = {"Q": np.diag([5.0, 10.0, 0.1, 0.1]), "R": np.array([[1.0]]), "limit": 10.0,
+       "omega": 8.0, "fall_horizon": 3.0, "drift_time": 5.0}
+
+
+def _plant(model, params):
+    from ..control import plant
+    try:     # the compiled right-hand side: a 3 s run in a tenth of a second
+        return plant(model, p=dict(params), backend="c")
+    except Exception:  # noqa: BLE001 - no C compiler: the same numbers, slower
+        return plant(model, p=dict(params))
+
+
+def lqr_fall_time(model, params, *, amplitude):
+    """When the pendulum, tilted ``amplitude`` rad from upright and held by the LQR gain of the
+    *hanging* linearization (:data:`LAB` weights, +-10 V), is first 90 degrees from upright (s);
+    inf if it never is within ``LAB["fall_horizon"]``."""
+    from ..control import lqr
+    pl = _plant(model, params)
+    ctrl = lqr(pl.linearize(None), LAB["Q"], LAB["R"], limit=LAB["limit"])
+    T = LAB["fall_horizon"]
+    t = np.linspace(0.0, T, int(T * 2000) + 1)
+    res = pl.simulate([0.0, np.pi + amplitude, 0.0, 0.0], (0.0, T), ctrl, t_eval=t,
+                      rtol=1e-9, atol=1e-11)
+    err = np.abs((res.x[:, 1] + np.pi) % (2 * np.pi) - np.pi)    # from hanging
+    tilt = np.pi - err                        # angle from upright, 0..pi
+    past = np.flatnonzero(tilt > np.pi / 2)
+    if not len(past):
+        return np.inf
+    k = past[0]
+    return float(np.interp(np.pi / 2, tilt[k - 1:k + 1], res.t[k - 1:k + 1]))
+
+
+def arm_drift(model, params, *, amplitude):
+    """How far the arm has turned (rad, absolute) after ``LAB["drift_time"]`` s of the
+    pendulum's feedback linearization (``omega = LAB["omega"]``, no limit) from a tilt of
+    ``amplitude`` rad: the unstable internal dynamics, measured."""
+    from ..control import feedback_linearization
+    io = feedback_linearization(model, p=dict(params))
+    T = LAB["drift_time"]
+    res = io.plant.simulate([0.0, np.pi + amplitude, 0.0, 0.0], (0.0, T),
+                            io.controller(omega=LAB["omega"]), rtol=1e-9, atol=1e-11)
+    return float(abs(res.x[-1, 0]))
+
+
+def authority_angle(model, params, *, amplitude=None):
+    """The first pendulum angle in (0, pi) at which the input cannot move it (beta = 0), rad."""
+    from ..control import feedback_linearization
+    lost = [a for a in feedback_linearization(model, p=dict(params)).authority_lost
+            if 0 < a < np.pi]
+    if not lost:
+        raise AnswerError("invalid", "this model's input never loses authority over theta2; "
+                                     "this is a problem in the question itself.")
+    return float(lost[0])
+
+
+def _register():
+    from .analysis import QUANTITIES, Quantity
+    degrees = ("degrees", "Your value is in degrees: give the angle in radians "
+               "(np.radians).", lambda model, params, amplitude=None: float(
+                   np.degrees(authority_angle(model, params))))
+    QUANTITIES.setdefault("lqr_fall_time", Quantity(
+        "lqr_fall_time", "fall time", "s", lqr_fall_time, amplitude="required"))
+    QUANTITIES.setdefault("arm_drift", Quantity(
+        "arm_drift", "arm's excursion", "rad", arm_drift, amplitude="required"))
+    QUANTITIES.setdefault("authority_angle", Quantity(
+        "authority_angle", "angle", "rad", authority_angle, amplitude="optional",
+        related=(degrees,)))
+
+
+_register()
