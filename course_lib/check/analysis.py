@@ -208,6 +208,7 @@ class Quantity:
     compute: Callable
     amplitude: str = "optional"
     related: tuple = field(default_factory=tuple)
+    mutations: bool = True   # False: the model's mistakes explain no value of it (stage 06's runs)
 
 
 def _small_instead(model, params, *, amplitude=None):
@@ -305,6 +306,8 @@ def alternatives(ref, spec):
     q = spec.quantity
     for key, text, f in q.related:
         yield key, text, _safe(f, model, params, spec.amplitude)
+    if not q.mutations:
+        return
     for m in ref.catalogue():
         mp = _mutated(params, m)
         if mp is None:

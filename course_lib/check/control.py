@@ -441,12 +441,14 @@ def _register():
                "(np.radians).", lambda model, params, amplitude=None: float(
                    np.degrees(authority_angle(model, params))))
     QUANTITIES.setdefault("lqr_fall_time", Quantity(
-        "lqr_fall_time", "fall time", "s", lqr_fall_time, amplitude="required"))
+        "lqr_fall_time", "fall time", "s", lqr_fall_time, amplitude="required",
+        mutations=False))
     QUANTITIES.setdefault("arm_drift", Quantity(
-        "arm_drift", "arm's excursion", "rad", arm_drift, amplitude="required"))
+        "arm_drift", "arm's excursion", "rad", arm_drift, amplitude="required",
+        mutations=False))
     QUANTITIES.setdefault("authority_angle", Quantity(
         "authority_angle", "angle", "rad", authority_angle, amplitude="optional",
-        related=(degrees,)))
+        related=(degrees,), mutations=False))
 
 
 _register()
