@@ -1,0 +1,149 @@
+"""Every claim of the stage-06 notebooks that a simulation could contradict, computed again.
+
+Each test reads the sentence (or the stored output) from the notebook by cell id, takes the
+numbers it states and recomputes them from the catalogue model: the swing-up's stall and catch
+at the stated bearing frictions, with the friction loss of one swing checked by quadrature of
+the free pendulum's separatrix; the fall of the hanging gain applied upright; the designed
+decay of the feedback-linearized pendulum and the arm's run-away; the cascade's bounds; the
+cost against x0'Px0 and the C loop against Python as the stored outputs print them.
+"""
+import re
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+import sympy as sp
+
+import course_lib as cl
+from course_lib import control as C
+from course_lib.check.control import LAB, lqr_fall_time
+
+ROOT = Path(__file__).resolve().parents[1]
+T06 = "tutorials/06_furuta_control.ipynb"
+S06 = "solutions/06_furuta_control.ipynb"
+UP = {"theta2": sp.pi}
+MODEL = cl.furuta_pendulum()
+
+
+def cell(path, cell_id):
+    nb = nbformat.read(ROOT / path, as_version=4)
+    for c in nb.cells:
+        if c.get("id") == cell_id:
+            return c
+    raise AssertionError(f"{path} has no cell {cell_id!r}; the claim test must follow the notebook")
+
+
+def text(path, cell_id):
+    return " ".join(cell(path, cell_id).source.split())
+
+
+def numbers(pattern, sentence, where):
+    match = re.search(pattern, sentence)
+    assert match, f"{where}: the sentence no longer says {pattern!r}:\n{sentence}"
+    return [float(x) for x in match.groups()]
+
+
+def stored(path, cell_id):
+    return "".join(o.get("text", "") for o in cell(path, cell_id).outputs
+                   if o.get("output_type") == "stream")
+
+
+def swing_up(b2):
+    pl = C.plant(MODEL, p={"b2": b2}, backend="c")
+    catch = C.lqr(pl.linearize(UP), LAB["Q"], LAB["R"], limit=10.0)
+    pump = C.SwingUp(C.feedback_linearization(MODEL, p={"b2": b2}), catch, limit=10.0)
+    run = pl.simulate([0.0, 0.0, 0.0, 0.0], (0.0, 20.0), pump, t_eval=np.linspace(0, 20, 2001),
+                      max_step=0.005)
+    from_upright = np.abs((run.x[:, 1] - np.pi + np.pi) % (2 * np.pi) - np.pi)
+    return run, from_upright, pump
+
+
+@pytest.mark.parametrize("where", [(T06, "t06-20"), (S06, "s06-28")])
+def test_swing_up_stalls_near_the_stated_angle_and_the_lighter_bearing_is_caught(where):
+    sentence = text(*where)
+    b_cat, stall, b_light = numbers(r"b_2 = (\d)\\cdot10\^\{-4\}.*?stalls near (\d+)°.*?"
+                                    r"b_2 = (\d)\\cdot10\^\{-4\}", sentence, where)
+    catalogue = dict(zip(C.plant(MODEL).numeric.parameter_names, C.plant(MODEL).p, strict=True))
+    assert catalogue["b2"] == pytest.approx(b_cat * 1e-4)
+    _, err, pump = swing_up(b_cat * 1e-4)
+    assert np.max(np.degrees(np.pi - err)) == pytest.approx(stall, abs=10.0)
+    assert np.all(err > pump.switch)
+    run, err, pump = swing_up(b_light * 1e-4)
+    caught = np.argmax(err < pump.switch)
+    assert caught > 0 and np.all(err[caught:] < pump.switch) and err[-1] < 1e-6
+    assert np.max(np.abs(run.r)) <= 10.0
+
+
+def test_one_swing_loses_more_than_the_upright_energy_at_the_catalogue_bearing():
+    sentence = text(T06, "t06-20")
+    assert "$8 b_2\\omega_0$, more than the whole upright energy" in sentence
+    pl = C.plant(MODEL)
+    v = dict(zip(pl.numeric.parameter_names, pl.p, strict=True))
+    Jp = pl.numeric.mass_matrix(np.zeros(4), pl.p)[1, 1]
+    mga = v["m2"] * v["g"] * v["a2"]
+    phi = np.linspace(-np.pi, np.pi, 40001)
+    loss = v["b2"] * np.trapezoid(np.sqrt(2 * mga * (1 + np.cos(phi)) / Jp), phi)
+    assert loss == pytest.approx(8 * v["b2"] * np.sqrt(mga / Jp), rel=1e-6)
+    assert loss > 2 * mga
+    up, one = numbers(r"upright energy ([\d.]+) mJ; loss of one swing at b2 = 5e-4: ([\d.]+) mJ",
+                      stored(T06, "t06-21"), "t06-21")
+    assert (up, one) == (pytest.approx(2e3 * mga, abs=0.05), pytest.approx(1e3 * loss, abs=0.05))
+
+
+def test_the_hanging_gain_lets_the_pendulum_fall_within_half_a_second():
+    assert "falls within half a second" in text(S06, "s06-14")
+    t_fall = lqr_fall_time(MODEL, MODEL.defaults(), amplitude=np.radians(10.0))
+    assert 0.0 < t_fall < 0.5
+    stated, = numbers(r"90 degrees from upright after ([\d.]+) s", stored(T06, "t06-12"),
+                      "t06-12")
+    assert stated == pytest.approx(t_fall, abs=2e-3)
+
+
+def test_lqr_returns_upright_from_10_and_20_degrees_within_the_limit():
+    out = stored(T06, "t06-10")
+    for degrees in (10, 20):
+        volts, left = numbers(rf"from {degrees} deg: largest \|V_m\| ([\d.]+) V, after 3 s "
+                              r"([\d.e+-]+) deg", out, "t06-10")
+        assert volts <= 10.0 and left < 1e-3
+    pl = C.plant(MODEL, backend="c")
+    hold = C.lqr(pl.linearize(UP), LAB["Q"], LAB["R"], limit=10.0)
+    run = pl.simulate([0.0, np.pi + np.radians(20), 0.0, 0.0], (0.0, 3.0), hold)
+    assert abs(np.degrees(run.x[-1, 1] - np.pi)) < 1e-3
+
+
+def test_feedback_linearization_follows_the_design_while_the_arm_runs_away():
+    assert "follows the design exactly, and the arm keeps turning" in text(T06, "t06-18")
+    io = C.feedback_linearization(MODEL)
+    tilt = np.radians(10.0)
+    t = np.linspace(0, 5, 501)
+    run = io.plant.simulate([0.0, np.pi + tilt, 0.0, 0.0], (0.0, 5.0), io.controller(omega=8.0),
+                            t_eval=t, rtol=1e-10, atol=1e-12)
+    designed = (tilt + 8.0 * tilt * t) * np.exp(-8.0 * t)
+    assert np.max(np.abs(run.x[:, 1] - np.pi - designed)) < 1e-6
+    assert abs(run.x[-1, 0]) > 10.0 and np.all(np.abs(run.x[250:, 2]) > 1.0)
+    np.testing.assert_allclose(io.internal_dynamics(), [[0, 1], [0, 0]], atol=1e-12)
+
+
+def test_the_cascade_keeps_both_bounded_as_printed():
+    arm, tilt = numbers(r"largest \|arm\| ([\d.]+) deg, largest pendulum tilt ([\d.]+) deg over "
+                        r"20 s", stored(S06, "s06-27"), "s06-27")
+    io = C.feedback_linearization(MODEL)
+    run = io.plant.simulate([0.3, np.pi + np.radians(10.0), 0.0, 0.0], (0.0, 20.0),
+                            C.Cascade.design(io, omega_inner=20.0, omega_outer=2.0),
+                            t_eval=np.linspace(0, 20, 801))
+    assert np.degrees(np.max(np.abs(run.x[:, 0]))) == pytest.approx(arm, rel=2e-2)
+    assert np.degrees(np.max(np.abs(run.x[:, 1] - np.pi))) == pytest.approx(tilt, rel=2e-2)
+    assert np.max(np.abs(run.x[-40:] - [0, np.pi, 0, 0])) < 1e-3
+
+
+@pytest.mark.parametrize("where", [(T06, "t06-08"), (S06, "s06-08")])
+def test_cost_of_the_response_equals_x0_p_x0_as_printed(where):
+    diff, = numbers(r"relative difference ([\d.e+-]+)", stored(*where), where)
+    assert diff < 1e-4
+
+
+@pytest.mark.parametrize("where", [(T06, "t06-24"), (S06, "s06-31")])
+def test_c_and_python_agree_as_printed(where):
+    diff, = numbers(r"largest difference C vs Python ([\d.e+-]+)", stored(*where), where)
+    assert diff < 1e-9
