@@ -13,8 +13,6 @@ sampled every millisecond, a root of beta found by SymPy).
 """
 from __future__ import annotations
 
-import functools
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,10 +23,9 @@ import sympy as sp
 import course_lib as cl
 from course_lib import control as C
 from course_lib.check import REGISTRY, clear
-from course_lib.grading import _export
 from course_lib.grading.assignment import Question
-from course_lib.grading.execute import Exported
-from course_lib.grading.verdict import judge
+from test_graded_as_seen import graded          # the grader's path, shared with stages 00-02
+from test_stage06_check import ab, model        # A, B by finite differences; the one model
 
 UP = {"theta2": sp.pi}
 Q = np.diag([5.0, 10.0, 0.1, 0.1])
@@ -36,22 +33,9 @@ R = np.array([[1.0]])
 TILT = np.radians(10.0)
 
 
-@functools.cache
-def model():
-    return cl.furuta_pendulum()
-
-
-@functools.cache
-def ab(theta2=np.pi, **p):
-    pl = C.plant(model(), p=dict(p) or None)
-    x0, h = np.array([0.0, theta2, 0.0, 0.0]), 1e-6
-    A = np.column_stack([(pl.rhs(0, x0 + h * e, [0.0]) - pl.rhs(0, x0 - h * e, [0.0])) / (2 * h)
-                         for e in np.eye(4)])
-    B = ((pl.rhs(0, x0, [h]) - pl.rhs(0, x0, [-h])) / (2 * h))[:, None]
-    return A, B
-
 
 def gain(A, B, Qw=Q, Rw=R):
+    """The gain and the Riccati solution (SciPy), A and B from :func:`test_stage06_check.ab`."""
     P = sla.solve_continuous_are(A, B, Qw, Rw)
     return np.linalg.solve(Rw, B.T @ P), P
 
@@ -188,11 +172,6 @@ def in_notebook(case, qid):
                         options=dict(rec.get("options") or {}), expected=None)
     clear()
     return result, question
-
-
-def graded(case, question):
-    data = json.loads(json.dumps(_export.encode(case.answer)))  # what crosses the wire
-    return judge(question, Exported(key="answer:" + question.id, data=data, where="check cell"))
 
 
 def test_corpus_is_large_enough():
