@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import control as _control
 from .compare import ATOL, RTOL, compare_verdict
 from .derived import (constraint_jacobian_at, constraint_jacobian_values,
                       judge_constraint_jacobian, judge_coriolis, judge_output, judge_quantity)
@@ -503,6 +504,7 @@ KINDS.update({
         options=_platform.OPTIONS["singular_angle"], doc=_platform_dyn.DOCS["singular_angle"]),
 })
 # end parallel platforms (stage 04)
+KINDS["lqr_gain"] = _control.entry(Kind)  # the LQR gain (stage 06): course_lib/check/control.py
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 
