@@ -52,7 +52,7 @@ def test_the_solution_scores_full_marks(graded):
     assignment, recs, _ = graded
     rec = recs["solution"]
     assert rec["status"] == "graded", rec["reasons"]
-    assert rec["score"] == assignment.max_points == 14
+    assert rec["score"] == assignment.max_points == 13
     assert any(q.hidden for q in assignment.questions)
 
 
