@@ -21,7 +21,7 @@ from .plots import (new_axes, plot_coordinates, plot_energy, plot_error_vs_cpu, 
                     plot_runs)
 from .printing import init_printing, latex
 from .spatial import Spatial, animate3d, draw3d
-from .widgets import Explorer
+from .widgets import Explorer, Sliders
 from . import platform  # stage 04: cl.viz.platform.draw_platform, animate_platform, ...
 
 __all__ = ["animate", "Drawing", "drawing", "sketch", "Sketch", "Explorer", "new_axes", "plot_coordinates",
@@ -30,4 +30,5 @@ __all__ = ["animate", "Drawing", "drawing", "sketch", "Sketch", "Explorer", "new
            "Spatial",
            "draw3d",
            "animate3d",
-           "platform"]
+           "platform",
+           "Sliders"]

@@ -16,6 +16,10 @@ Angles are shown and set in degrees, lengths in metres: the kind of each coordin
 :attr:`Model.coordinates <course_lib.models.Model.coordinates>`. When a model has both, the
 angles are drawn against the left axis and the lengths against a second axis on the right.
 
+:class:`Sliders` is the same box for any picture: sliders of the notebook's own quantities (a
+controller's weights, an initial tilt) and a function that redraws one figure from their values;
+the stages whose pictures are not one model's free motion (a closed loop, stage 06) use it.
+
 A change costs the simulation plus the drawing; :attr:`Explorer.timings` records both and
 ``benchmarks/bench_widget.py`` prints them for the double pendulum.
 """
@@ -35,7 +39,7 @@ from matplotlib.figure import Figure
 from ..symbols import to_plain
 from .drawing import drawing
 
-__all__ = ["Explorer"]
+__all__ = ["Explorer", "Sliders"]
 
 
 def _spec(spec, what):
@@ -365,3 +369,98 @@ class Explorer(widgets.VBox):
         self.timings.append({"simulate": mid - start, "draw": end - mid, "total": end - start})
         # no timing in the readout: the stored widget state stays the same from run to run
         self.message.value = self.readout_fn(res)
+
+
+def _png(figure, canvas) -> bytes:
+    canvas.draw()
+    width, height = canvas.get_width_height()
+    img = PIL.Image.frombuffer("RGBA", (width, height), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+    buf = io.BytesIO()
+    img.save(buf, format="png", compress_level=1)
+    return buf.getvalue()
+
+
+class Sliders(widgets.VBox):
+    """Sliders whose values redraw one figure: ``draw(figure, **values)`` after every change.
+
+    Parameters
+    ----------
+    draw : callable
+        ``draw(figure, **values) -> str or None``: clears and fills the bare
+        :class:`matplotlib.figure.Figure` it is given from the slider values (keyword arguments
+        named as in ``controls``); a returned string is shown under the picture. An exception
+        it raises (a simulation that fails) is shown there instead, and the last good picture
+        stays.
+    controls : mapping of str to (min, max), (min, max, step) or (min, max, step, value)
+        One slider per entry, labelled with its key (put the unit in the key's label text
+        via ``labels``); the value starts at ``value`` or the middle of the range.
+    labels : mapping of str to str, optional
+        The text shown before each slider (default: the key).
+    size : (float, float), dpi : int
+
+    Attributes
+    ----------
+    controls : dict of str to ipywidgets.FloatSlider
+    image : ipywidgets.Image
+    figure : matplotlib.figure.Figure
+    message : ipywidgets.HTML
+        The line under the picture.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> def draw(fig, omega):
+    ...     fig.clear()
+    ...     t = np.linspace(0.0, 1.0, 50)
+    ...     fig.add_subplot().plot(t, np.sin(omega * t))
+    ...     return f"omega = {omega:g} rad/s"
+    >>> box = Sliders(draw, {"omega": (1.0, 10.0, 0.5, 2.0)}, labels={"omega": "omega (rad/s)"})
+    >>> box.message.value
+    'omega = 2 rad/s'
+    >>> box.controls["omega"].value = 4.0       # redraws
+    >>> box.message.value
+    'omega = 4 rad/s'
+    """
+
+    def __init__(self, draw, controls, *, labels=None, size=(7.0, 3.0), dpi=90, **kwargs):
+        if not callable(draw):
+            raise TypeError(f"draw must be a function draw(figure, **values), got {draw!r}.")
+        if not controls:
+            raise ValueError("give at least one slider: controls={'name': (min, max)}.")
+        labels = dict(labels or {})
+        self.draw_fn = draw
+        self.controls = {}
+        for name, spec in controls.items():
+            start = None
+            if not isinstance(spec, Mapping) and len(tuple(spec)) == 4:
+                *spec, start = spec
+            opts = _spec(spec, f"slider {name!r}")
+            value = (opts["min"] + opts["max"]) / 2 if start is None else float(start)
+            if not opts["min"] <= value <= opts["max"]:
+                raise ValueError(f"slider {name!r}: the start value {value} is outside "
+                                 f"({opts['min']}, {opts['max']}).")
+            self.controls[name] = widgets.FloatSlider(
+                value=value, description=labels.get(name, name), continuous_update=False,
+                style={"description_width": "initial"}, readout_format=".3g", **opts)
+        self.figure = Figure(figsize=size, dpi=dpi, layout="constrained")
+        self._canvas = FigureCanvasAgg(self.figure)
+        self.image = widgets.Image(format="png", width=int(size[0] * dpi), height=int(size[1] * dpi))
+        self.message = widgets.HTML()
+        for c in self.controls.values():
+            c.observe(self.update, names="value")
+        super().__init__(children=[*self.controls.values(), self.image, self.message], **kwargs)
+        self.update()
+
+    def values(self) -> dict:
+        """The slider values, by name."""
+        return {name: c.value for name, c in self.controls.items()}
+
+    def update(self, change=None):
+        """Redraw from the slider values (the sliders call this)."""
+        try:
+            text = self.draw_fn(self.figure, **self.values())
+        except Exception as exc:  # noqa: BLE001 -- shown to the student, the last picture stays
+            self.message.value = f"<b>could not draw</b>: {type(exc).__name__}: {exc}"
+            return
+        self.image.value = _png(self.figure, self._canvas)
+        self.message.value = "" if text is None else str(text)
