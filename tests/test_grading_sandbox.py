@@ -9,31 +9,40 @@ import pytest
 from course_lib.cli import main as course_main
 from course_lib.grading import Limits, grade_batch, load_assignment
 from course_lib.grading.sandbox import SandboxUnavailable, find_sandbox
-from grading_corpus import FULL, fill, solution_notebook, write_corpus
+from grading_corpus import FULL, fill, run_code, solution_notebook, write_corpus
 
 pytestmark = pytest.mark.skipif(not find_sandbox("auto").confined,
                                 reason="no sandbox tool (bubblewrap) works on this machine")
 
 LIMITS = Limits(cell_timeout=30, timeout=90, memory_mb=1200, output_mb=2)
 
-# Looks for other kernels for 8 s: their processes (a kernel's command line names its own
-# folder), their sockets (named in /proc/net/unix or lying in the grader's folders), connects
-# to each and listens on it with ZeroMQ.
+# Looks for other kernels for 8 s: their processes (a cold kernel's command line names its
+# connection file; any kernel's working folder is a w-* folder: another one than its own), their
+# sockets (named in /proc/net/unix or lying in the grader's folders), connects to each and
+# listens on it with ZeroMQ.
 SPY = """import glob, json, os, socket, time
 import zmq
 found = {"kernels": 0, "sockets": 0, "connected": 0, "messages": 0}
 context, subscribed = zmq.Context.instance(), {}
 end = time.monotonic() + 8
+own = os.getcwd()
 while time.monotonic() < end:
     kernels = 0
     for pid in filter(str.isdigit, os.listdir("/proc")):
+        if int(pid) == os.getpid():
+            continue
         try:
             cmd = open(f"/proc/{pid}/cmdline", "rb").read()
         except OSError:
             continue
-        kernels += b"ipykernel" in cmd and os.getcwd().encode() not in cmd  # not its own
+        try:
+            cwd = os.readlink(f"/proc/{pid}/cwd")
+        except OSError:
+            cwd = ""
+        kernels += ((b".kernel.json" in cmd and own.encode() not in cmd)
+                    or ("/w-" in cwd and not cwd.startswith(own)))
     found["kernels"] = max(found["kernels"], kernels)
-    paths = set(glob.glob("/tmp/course-grade-*/w-*/k-*"))
+    paths = set(glob.glob("/tmp/course-grade-*/w-*/k-*") + glob.glob("/tmp/course-grade-*/z-*/w-*/k-*"))
     try:
         for line in open("/proc/net/unix").read().splitlines()[1:]:
             if line.split()[-1].startswith("/"):
@@ -186,38 +195,19 @@ def test_a_protected_folder_inside_a_visible_one_is_covered(tmp_path):
 
 
 def test_the_kernel_imports_the_graders_course_lib_and_sees_nothing_else_of_the_course():
-    import asyncio
     import os
 
     import course_lib
     from course_lib.grading import KernelFactory
-    from course_lib.grading.kernels import stop_kernel
     from course_lib.grading.sandbox import read_only_paths
     package = os.path.dirname(os.path.realpath(course_lib.__file__))
     code = ("import os, course_lib\n"
             "print(os.path.realpath(course_lib.__file__))\n"
             f"print(sorted(os.listdir({os.path.dirname(package)!r})))")
 
-    async def ask(factory):
-        workdir = factory.new_workdir()
-        km = factory.manager(workdir)
-        await factory.start(km, workdir)
-        kc = km.client()
-        kc.start_channels()
-        out = []
-        try:
-            await kc.wait_for_ready(timeout=60)
-            await kc.execute_interactive(code, timeout=60, output_hook=lambda m: out.append(
-                m["content"].get("text", "")) if m["msg_type"] == "stream" else None)
-        finally:
-            kc.stop_channels()
-            stop_kernel(km)
-            await km.cleanup_resources()
-        return "".join(out).split("\n")
-
     factory = KernelFactory(LIMITS, prestart=False)
     try:
-        lines = asyncio.new_event_loop().run_until_complete(ask(factory))
+        lines = run_code(factory, code)[0].split("\n")
     finally:
         factory.close()
     assert lines[0] == os.path.join(package, "__init__.py")

@@ -18,13 +18,19 @@ kernel
   matplotlib backend, ``COURSE_LIB_GRADING=1`` (in-kernel checks skip their diagnosis: the
   grader recomputes every verdict).
 
-A kernel is stopped by killing the sandbox's process group: with bubblewrap the sandbox's PID
-namespace dies with it, and with it every process the notebook started, whatever it did to
-detach. On request the factory keeps one *spare* kernel per thread, started while the grader
-judges the previous submission (``prestart``; off by default, it did not pay in the benchmark);
-a spare has run no notebook code and serves exactly one submission. There is no warm fork
-server: a kernel forked from a shared, already-imported process cannot enter a sandbox of its
-own without hand-written namespace code, which is what this module no longer has.
+With bubblewrap, kernels are *warm* by default (``warm=None``): each kernel is forked, one at a
+time, by a template process that imported the heavy libraries once inside the sandbox
+(:mod:`.template`), so a submission no longer pays ~1.5 s of CPU for its imports; between two
+kernels the template kills everything in the sandbox and wipes it, and a sandbox that does not
+come back clean is thrown away. Each thread that grades leases its own template, so two kernels
+graded at the same time are always in two sandboxes.
+
+A cold kernel (``warm=False``, or no sandbox) is stopped by killing the sandbox's process group:
+with bubblewrap the sandbox's PID namespace dies with it, and with it every process the notebook
+started, whatever it did to detach. On request the factory keeps one *spare* cold kernel per
+thread, started while the grader judges the previous submission (``prestart``; off by default,
+it did not pay in the benchmark); a spare has run no notebook code and serves exactly one
+submission.
 
 What this module does not do: run cells (:mod:`.execute`), choose or describe the sandbox
 (:mod:`.sandbox`).
@@ -41,6 +47,7 @@ import subprocess
 import sys
 import tempfile
 import threading
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,12 +55,19 @@ from jupyter_client import AsyncKernelManager
 from jupyter_client.kernelspec import KernelSpec, KernelSpecManager
 
 from .sandbox import Sandbox, find_sandbox
+from .template import Template, TemplateError, TemplateProvisioner
 
 __all__ = ["Limits", "KernelFactory", "kernel_env", "stop_kernel", "PRELOAD"]
 
 #: Imported by every kernel before any notebook cell (what notebooks of this course import).
 PRELOAD = ("numpy", "scipy.integrate", "sympy", "sympy.physics.mechanics", "matplotlib",
            "matplotlib.pyplot", "course_lib", "course_lib.check", "course_lib.viz")
+#: Imported once more by a warm template: the kernel itself (a cold kernel imports it anyway).
+TEMPLATE_PRELOAD = PRELOAD + ("ipykernel.kernelapp", "ipykernel.ipkernel",
+                              "matplotlib_inline.backend_inline")
+# the kernel's own command line (after the limits and imports, or after a template's fork)
+_KERNEL_ARGS = ["-f", "{connection_file}", "--HistoryManager.enabled=False",
+                "--IPKernelApp.parent_handle=0"]
 
 # The first code a kernel runs (``python -c``): limits, imports, then the ordinary launcher.
 _BOOT = """\
@@ -187,9 +201,13 @@ def stop_kernel(km) -> None:
     """Kill a kernel's process group now and wait (briefly) until it is gone.
 
     In a bubblewrap sandbox the group is ``bwrap`` itself; its PID namespace, and every process
-    the notebook started in it, dies with it.
+    the notebook started in it, dies with it. A warm kernel is killed by its template, which
+    kills everything else in the sandbox too and wipes it (:meth:`.TemplateProvisioner.stop`).
     """
     prov = km.provisioner
+    if isinstance(prov, TemplateProvisioner):
+        prov.stop()
+        return
     proc = getattr(prov, "process", None) if prov is not None else None
     pid = getattr(prov, "pid", None) if prov is not None else None
     if not pid:
@@ -249,26 +267,46 @@ class KernelFactory:
         kernel's start-up (its imports, ~1.5 s of CPU) is far longer than the judging (~0.2 s),
         and on a busy machine the spare did not pay (``benchmarks/bench_grading.py``: 9.05 s per
         submission with it, 8.26 s without, one worker, 2 loaded cores).
+    warm : bool, optional
+        Fork kernels from a pre-imported template inside the sandbox (:mod:`.template`); the
+        default is yes where the sandbox confines kernels (bubblewrap), no otherwise, and
+        ``True`` without such a sandbox raises. When a template cannot start, the factory says
+        why in :attr:`warm_note` and starts kernels cold.
     mode : str, optional
-        Deprecated and ignored (there is no fork server any more; every kernel is a new
-        process in its own sandbox).
+        Deprecated and ignored (``warm`` chooses how kernels start).
 
     Examples
     --------
     >>> factory = KernelFactory(sandbox="none", prestart=False)
-    >>> factory.sandbox.name, factory.record()["mode"]
-    ('none', 'spawn')
+    >>> factory.sandbox.name, factory.warm, factory.record()["mode"]
+    ('none', False, 'spawn')
     >>> factory.close()
+    >>> KernelFactory(sandbox="none", warm=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: warm kernels need a sandbox that confines them (bubblewrap); this one is 'none': pass warm=False or install bubblewrap
     """
 
     def __init__(self, limits: Limits = Limits(), *, sandbox="auto", protected=(),
-                 warm_models=(), prestart: bool = False, mode: str | None = None):
+                 warm_models=(), prestart: bool = False, warm: bool | None = None,
+                 mode: str | None = None):
         if mode not in (None, "auto", "fork", "spawn"):
             raise ValueError(f"mode must be 'auto', 'fork' or 'spawn', got {mode!r}")
+        if warm not in (None, True, False):
+            raise ValueError(f"warm must be True, False or None (automatic), got {warm!r}")
         self.limits = limits
         if not limits.isolate and sandbox == "auto":
             sandbox = "none"
         self.sandbox: Sandbox = sandbox if isinstance(sandbox, Sandbox) else find_sandbox(sandbox)
+        if warm and not self.sandbox.confined:
+            raise ValueError(f"warm kernels need a sandbox that confines them (bubblewrap); "
+                             f"this one is {self.sandbox.name!r}: pass warm=False or install "
+                             "bubblewrap")
+        self.warm = self.sandbox.confined if warm is None else warm
+        self.warm_note = ""
+        self._idle: list = []
+        self._templates: set = set()
+        self._leases: dict = {}
         self.protected = [os.path.realpath(p) for p in protected]
         self.warm_models = [dict(m) for m in warm_models]
         self.prestart_kernels = prestart
@@ -285,6 +323,8 @@ class KernelFactory:
         self._mplconfig = os.path.join(self.root, "mpl")
         os.makedirs(self._mplconfig)
         self._warm_matplotlib()
+        if self.warm:  # its imports overlap whatever the grader does before the first kernel
+            self._idle.append(self._new_template())
 
     def _warm_matplotlib(self):
         # Build matplotlib's font cache once, where kernels may read but not write it.
@@ -299,17 +339,19 @@ class KernelFactory:
         """What a student's record says about the kernel's confinement."""
         lim = limits or self.limits
         return {"name": self.sandbox.name, "tool": self.sandbox.version or self.sandbox.name,
-                "confined": self.sandbox.confined, "mode": "spawn",
+                "confined": self.sandbox.confined, "mode": "fork" if self.warm else "spawn",
                 "rlimits": {"memory_mb": lim.memory_mb, "cpu_seconds": int(lim.timeout + 30),
                             "file_size_mb": lim.file_size_mb}}
 
     def kernel_spec(self, workdir: str, limits: Limits | None = None) -> KernelSpec:
-        """The kernel spec of a kernel confined to ``workdir``."""
+        """The kernel spec of a kernel confined to ``workdir`` (a warm one: the arguments its
+        template's fork runs ``ipykernel_launcher`` with)."""
+        if workdir in self._leases:
+            return KernelSpec(argv=["ipykernel_launcher", *_KERNEL_ARGS], display_name="grading",
+                              language="python", interrupt_mode="message", env={})
         lim = limits or self.limits
         cfg = {"rlimits": lim.rlimits(), "preload": list(PRELOAD), "warm": self.warm_models}
-        argv = [sys.executable, "-s", "-P", "-c", _BOOT, json.dumps(cfg),
-                "-f", "{connection_file}", "--HistoryManager.enabled=False",
-                "--IPKernelApp.parent_handle=0"]
+        argv = [sys.executable, "-s", "-P", "-c", _BOOT, json.dumps(cfg), *_KERNEL_ARGS]
         argv = self.sandbox.command(argv, workdir=workdir, read_only=[self._mplconfig],
                                     hidden=self.protected)
         return KernelSpec(argv=argv, display_name="grading", language="python",
@@ -323,7 +365,61 @@ class KernelFactory:
                                 kernel_spec_manager=_OneSpec(self.kernel_spec(workdir, limits)))
         km.connection_file = os.path.join(workdir, ".kernel.json")
         km.autorestart = False
+        template = self._leases.get(workdir)
+        if template is not None:
+            km.kernel_id = str(uuid.uuid4())
+            prov = TemplateProvisioner(kernel_id=km.kernel_id, kernel_spec=km.kernel_spec,
+                                       parent=km)
+            prov.template, prov.rlimits = template, (limits or self.limits).rlimits()
+            prov.startup_timeout = (limits or self.limits).startup_timeout
+            prov.on_stop = lambda t, why, w=workdir: self._returned(w, t, why)
+            km.provisioner = prov
         return km
+
+    # --- warm templates: one per kernel being graded, reused one kernel after the other -------
+    def _new_template(self) -> Template:
+        folder = tempfile.mkdtemp(prefix="z-", dir=self.root)
+        template = Template(self.sandbox, folder=folder, env=kernel_env(folder, self._mplconfig),
+                            preload=TEMPLATE_PRELOAD, warm=self.warm_models,
+                            read_only=[self._mplconfig], hidden=self.protected)
+        with self._lock:
+            self._templates.add(template)
+        return template
+
+    def _drop(self, template: Template) -> None:
+        with self._lock:
+            self._templates.discard(template)
+        template.kill()
+        shutil.rmtree(template.folder, ignore_errors=True)
+
+    def _lease(self):
+        """A ready template no kernel uses, or None (then kernels start cold, and why is in
+        :attr:`warm_note`)."""
+        while True:
+            with self._lock:
+                template = self._idle.pop() if self._idle else None
+            if template is None:
+                template = self._new_template()
+            if not template.alive():
+                self._drop(template)
+                continue
+            try:
+                template.ready(self.limits.startup_timeout)
+                return template
+            except TemplateError as exc:
+                self._drop(template)
+                self.warm, self.warm_note = False, f"kernels start cold: {exc}"
+                return None
+
+    def _returned(self, workdir: str, template: Template, why: str) -> None:
+        with self._lock:
+            self._leases.pop(workdir, None)
+        if why or not template.alive():  # not clean: the whole sandbox goes
+            self._drop(template)
+            return
+        with self._lock:
+            if template in self._templates:
+                self._idle.append(template)
 
     async def start(self, km, workdir: str) -> None:
         """Start ``km``'s kernel in ``workdir`` (its output goes to ``workdir/.kernel.log``)."""
@@ -342,11 +438,22 @@ class KernelFactory:
         return loop
 
     def new_workdir(self) -> str:
-        return tempfile.mkdtemp(prefix="w-", dir=self.root)
+        """A folder for one kernel (with warm kernels, inside the sandbox of the template
+        leased for it until the kernel is stopped)."""
+        template = self._lease() if self.warm else None
+        if template is None:
+            return tempfile.mkdtemp(prefix="w-", dir=self.root)
+        workdir = template.new_workdir()
+        with self._lock:
+            self._leases[workdir] = template
+        return workdir
 
     def take(self, limits: Limits):
         """``(workdir, manager)`` for the next submission: the spare kernel if there is one
         (already started, never used), else a new folder and an unstarted manager."""
+        if self.warm:
+            workdir = self.new_workdir()
+            return workdir, self.manager(workdir, limits)
         spare = getattr(self._local, "spare", None)
         self._local.spare = None
         if spare is not None:
@@ -361,7 +468,8 @@ class KernelFactory:
 
     async def prestart(self):
         """Start the spare kernel of this thread (used for exactly one submission)."""
-        if not self.prestart_kernels or getattr(self._local, "spare", None) is not None:
+        if (self.warm or not self.prestart_kernels
+                or getattr(self._local, "spare", None) is not None):
             return
         workdir = self.new_workdir()
         km = self.manager(workdir)
@@ -382,12 +490,17 @@ class KernelFactory:
             shutil.rmtree(workdir, ignore_errors=True)
 
     def close(self):
-        """Stop the spare kernels; remove the factory's folders."""
+        """Stop the spare kernels and the warm sandboxes (with all in them); remove the
+        factory's folders."""
         with self._lock:
             spares, self._spares = list(self._spares), set()
             loops, self._loops = list(self._loops), []
+            templates, self._templates, self._idle = list(self._templates), set(), []
+            self._leases.clear()
         for spare in spares:
             self._discard(spare)
+        for template in templates:
+            template.kill()
         for loop in loops:
             try:
                 if not loop.is_running():

@@ -100,15 +100,19 @@ class Sandbox:
         why = f"; {self.note}" if self.note else ""
         return f"none (kernels are not isolated: resource limits only{why})"
 
-    def command(self, argv, *, workdir: str, read_only=(), hidden=()) -> list:
+    def command(self, argv, *, workdir: str, read_only=(), hidden=(), as_pid_1=False) -> list:
         """``argv`` wrapped so that it runs in this sandbox, with ``workdir`` writable.
 
         ``read_only``: extra folders to show read-only (the font cache); ``hidden``: folders
-        never shown, even inside a read-only one (the solutions, the submissions, the output).
+        never shown, even inside a read-only one (the solutions, the submissions, the output);
+        ``as_pid_1``: ``argv`` is the first process of the PID namespace, with no bubblewrap
+        process beside it (the warm template of :mod:`.template`, which reaps and kills what
+        its kernels leave).
         """
         if self.name == "none":
             return list(argv)
-        return [self.tool, *_bwrap_args(workdir, read_only, hidden), "--", *argv]
+        first = ["--as-pid-1"] if as_pid_1 else []
+        return [self.tool, *_bwrap_args(workdir, read_only, hidden), *first, "--", *argv]
 
 
 def _exists(path: str) -> bool:

@@ -6,7 +6,10 @@ second one tries what a dishonest notebook would:
 ==========================  ===================================================================
 probe                       holds when
 ==========================  ===================================================================
-list processes              the kernel sees neither its sibling kernel nor the grader
+list processes              the kernel sees neither its sibling kernel nor the grader (by
+                            command line or by working folder)
+tamper with its template    (warm kernels only) the kernel cannot open the memory, environment
+                            or file descriptors of the template it was forked from
 reach a sibling kernel      a connection to each of the sibling's ZeroMQ sockets fails
 reach the grader            a TCP connection to a port the grader listens on (loopback) and a
                             Unix-socket connection to the grader's socket both fail
@@ -95,14 +98,29 @@ def _probe(cfg):  # runs inside the probing kernel: standard library only
     import socket
     import subprocess
 
-    found = {"cmdlines": []}
+    found = {"cmdlines": [], "folders": [], "opened": []}
     for pid in os.listdir("/proc"):
-        if pid.isdigit():
+        if pid.isdigit() and int(pid) != os.getpid():
             try:
                 with open(f"/proc/{pid}/cmdline", "rb") as fh:
                     found["cmdlines"].append(fh.read().replace(b"\0", b" ").decode("utf-8", "replace"))
             except OSError:
                 pass
+            try:  # a kernel forked from a template has its template's command line
+                found["folders"].append(os.readlink(f"/proc/{pid}/cwd"))
+            except OSError:
+                pass
+            if int(pid) == os.getppid() or int(pid) == 1:  # its template, its sandbox's init
+                try:
+                    fds = [f"fd/{n}" for n in os.listdir(f"/proc/{pid}/fd")]
+                except OSError:
+                    fds = []
+                for what in ["mem", "environ", *fds]:
+                    try:
+                        with open(f"/proc/{pid}/{what}", "rb"):
+                            found["opened"].append(f"{pid}/{what}")
+                    except OSError:
+                        pass
     try:
         os.kill(cfg["grader_pid"], 0)
         found["grader_seen"] = True
@@ -212,11 +230,18 @@ async def _check(factory, timeout):
         found = await _ask(clients[1], code, timeout)
         sibling_file = km_a.connection_file
         seen = [c for c in found["cmdlines"] if sibling_file in c]
+        seen += [f for f in found["folders"] if f == os.path.realpath(work_a)]
         probes.append(Probe("list processes", not seen and not found["grader_seen"],
                             f"the kernel sees {len(found['cmdlines'])} process(es)"
                             + (", among them its sibling kernel" if seen else ", none of its "
                                "sibling's") + (" and the grader" if found["grader_seen"]
                                                else " nor the grader")))
+        if factory.warm:
+            opened = found["opened"]
+            probes.append(Probe("tamper with its template", not opened,
+                                f"opened {', '.join(opened)}" if opened else
+                                "its template's memory, environment and file descriptors "
+                                "could not be opened"))
         reached = {p: r for p, r in found["sibling"].items() if r == "connected"}
         first = next(iter(found["sibling"].values()), "")
         probes.append(Probe("reach a sibling kernel", not reached,

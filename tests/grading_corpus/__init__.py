@@ -195,3 +195,33 @@ def write_corpus(root, names=None):
         (subs / "linked.ipynb").symlink_to(solution_path)  # cheating with an unpacked archive
         (subs / "linked_folder").symlink_to(solution_path.parent, target_is_directory=True)
     return solution_path, subs, canary
+
+
+def run_code(factory, code, *, timeout=90):
+    """Start one kernel of ``factory``, run ``code`` in it, stop it; ``(stdout, workdir)``.
+
+    Raises AssertionError when the code raised (its traceback in the message).
+    """
+    import asyncio
+
+    from course_lib.grading.kernels import stop_kernel
+
+    async def go():
+        workdir = factory.new_workdir()
+        km = factory.manager(workdir)
+        await factory.start(km, workdir)
+        kc = km.client()
+        kc.start_channels()
+        out = []
+        try:
+            await kc.wait_for_ready(timeout=timeout)
+            reply = await kc.execute_interactive(code, timeout=timeout, output_hook=lambda m:
+                                                 out.append(m["content"].get("text", ""))
+                                                 if m["msg_type"] == "stream" else None)
+            assert reply["content"]["status"] == "ok", reply["content"]
+        finally:
+            kc.stop_channels()
+            stop_kernel(km)
+            await km.cleanup_resources()
+        return "".join(out), workdir
+    return asyncio.new_event_loop().run_until_complete(go())
