@@ -1,26 +1,31 @@
-"""Grading speed: 40 generated submissions of the stage-02 exercise, with the pool and one at a time.
+"""Grading speed: warm kernels (forked from a template in each sandbox) against cold ones.
 
 ::
 
-    .venv/bin/python benchmarks/bench_grading.py [--n 40] [--workers N] [--cell-timeout 20]
+    .venv/bin/python benchmarks/bench_grading.py [--n 40] [--workers N] [--repeat 3] [--smoke]
 
 The submissions are made from ``solutions/02_double_pendulum.ipynb``: right ones (the solution's
 answers, some written out by hand instead of ``sp.simplify``), wrong ones (link 2's inertia
 multiplied by theta2_dot alone, gravity sign, a missing term) and broken ones (malformed JSON, a
 syntax error, ``os._exit``, an infinite loop, the unanswered exercise, another assignment). The
-assignment is read once (its cache is warm for both runs); each run grades the same folder into
-a fresh output folder. Prints seconds per submission for the default worker count (the
-machine's CPUs), for one worker, and for one worker with a spare kernel started while the
-previous submission is judged (``KernelFactory(prestart=True)``), side by side with the
-baseline: the grader before each kernel had its own bubblewrap sandbox (a warm fork server,
-Landlock), which graded these 40 submissions in 1.26 s per submission with 2 workers on 2
-cores.
+assignment is read once (its cache is warm for every run); each run grades the same folder into
+a fresh output folder, with bubblewrap where it works.
+
+Two routes, interleaved run by run so that both see the same load on the machine: ``cold``
+(every kernel a new sandboxed process with its own imports: the grader before warm kernels,
+``grade_batch(warm=False)``) and ``warm`` (the default: a template per worker sandbox imports
+once and forks each kernel, :mod:`course_lib.grading.template`). Printed for the default worker
+count (the machine's CPUs) and for one worker: the median over ``--repeat`` runs of wall time per
+submission, the median of the records' own per-submission time, the warm/cold ratio, and
+whether the gradebooks are identical. ``--smoke`` grades 2 submissions once per route (CI).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import re
+import statistics
 import sys
 import tempfile
 import time
@@ -29,9 +34,8 @@ from pathlib import Path
 import nbformat
 
 ROOT = Path(__file__).resolve().parents[1]
-#: s per submission of the grader before bubblewrap (fork server + Landlock), by worker count,
-#: measured on 2 cores with this script's 40 submissions
-BASELINE = {2: 1.26}
+#: the target of issue 10, s per submission with 2 workers on 2 cores
+TARGET = 1.5
 SOLUTION = ROOT / "solutions" / "02_double_pendulum.ipynb"
 OTHER = ROOT / "exercises" / "00_getting_started.ipynb"
 
@@ -110,16 +114,39 @@ def make_submissions(folder: Path, n: int, fix_imports: bool) -> dict:
     return counts
 
 
+def _run(subs, assignment, out, *, workers, limits, warm, protected):
+    """``(wall s per submission, median record s, summary, gradebook text)`` of one batch."""
+    from course_lib.grading import KernelFactory, grade_batch
+    factory = None if workers > 1 else KernelFactory(limits, warm=warm, protected=protected)
+    t0 = time.perf_counter()
+    try:
+        summary = grade_batch(subs, assignment, out, workers=workers, limits=limits,
+                              progress=False, factory=factory, warm=warm)
+    finally:
+        if factory is not None:
+            factory.close()
+    wall = time.perf_counter() - t0
+    totals = [json.loads(p.read_text())["timings"].get("total")
+              for p in (out / "records").glob("*.json")]
+    totals = [t for t in totals if isinstance(t, (int, float))]
+    return (wall / summary.total, statistics.median(totals) if totals else float("nan"), summary,
+            (out / "gradebook.csv").read_text())
+
+
 def main(argv=None) -> int:
-    from course_lib.grading import (AssignmentError, KernelFactory, Limits, grade_batch,
-                                    load_assignment)
+    from course_lib.grading import AssignmentError, Limits, load_assignment
+    from course_lib.grading.sandbox import find_sandbox
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=40)
     p.add_argument("--workers", type=int, default=os.cpu_count())
+    p.add_argument("--repeat", type=int, default=3, help="runs per route and worker count")
     p.add_argument("--cell-timeout", type=float, default=20.0)
     p.add_argument("--serial", action=argparse.BooleanOptionalAction, default=True,
-                   help="also grade one at a time (default: yes)")
+                   help="also grade with one worker (default: yes)")
+    p.add_argument("--smoke", action="store_true", help="2 submissions, one worker, one run")
     args = p.parse_args(argv)
+    if args.smoke:
+        args.n, args.workers, args.repeat, args.serial = 2, 1, 1, False
     root = Path(tempfile.mkdtemp(prefix="bench-grading-"))
     limits = Limits(cell_timeout=args.cell_timeout, timeout=120)
     solution, fix = SOLUTION, False
@@ -143,36 +170,39 @@ def main(argv=None) -> int:
     subs.mkdir()
     counts = make_submissions(subs, args.n, fix)
     print(f"{args.n} submissions: " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
-    rows = []
+    box = find_sandbox("auto")
+    routes = [("cold", False), ("warm", None)] if box.confined else [("cold", False)]
+    if not box.confined:
+        print(f"no confining sandbox here ({box.note}): warm kernels need bubblewrap; "
+              "only the cold route is measured", file=sys.stderr)
+    counts_w = [args.workers] + ([1] if args.serial and args.workers != 1 else [])
+    protected = [str(SOLUTION.parent), str(root)]
+    results: dict = {}
     load0 = os.getloadavg()[0]
-    runs = [(args.workers, False)] + ([(1, False), (1, True)] if args.serial else [])
-    for workers, prestart in runs:
-        out = root / f"out-{workers}{'-spare' if prestart else ''}"
-        factory = None if workers > 1 else KernelFactory(limits, prestart=prestart, protected=[
-            str(SOLUTION.parent), str(root)])
-        t0 = time.perf_counter()
-        try:
-            summary = grade_batch(subs, assignment, out, workers=workers, limits=limits,
-                                  progress=False, factory=factory)
-        finally:
-            if factory is not None:
-                factory.close()
-        wall = time.perf_counter() - t0
-        rows.append((workers, prestart, wall, summary))
-    print(f"\nsandbox: {rows[0][3].sandbox}")
-    print("| workers | spare kernel | submissions | wall time (s) | s per submission | "
-          "baseline s per submission | ratio | need review |")
-    print("|---|---|---|---|---|---|---|---|")
-    for workers, prestart, wall, summary in rows:
-        per = wall / summary.total
-        base = None if prestart else BASELINE.get(workers)
-        ratio = f"{per / base:.2f}" if base else "-"
-        print(f"| {workers} | {'yes' if prestart else 'no'} | {summary.total} | {wall:.1f} | "
-              f"{per:.2f} | {base or '-'} | {ratio} | {summary.needs_review} |")
-    if len(rows) > 1:
-        a, b = (root / f"out-{rows[0][0]}" / "gradebook.csv"), (root / "out-1" / "gradebook.csv")
-        same = a.read_text() == b.read_text()
-        print(f"\nsame gradebook with {rows[0][0]} workers and with 1: {same}")
+    for rep in range(args.repeat):
+        for workers in counts_w:
+            order = routes if rep % 2 == 0 else routes[::-1]  # neither route always goes first
+            for name, warm in order:
+                out = root / f"out-{name}-{workers}-{rep}"
+                results.setdefault((workers, name), []).append(
+                    _run(subs, assignment, out, workers=workers, limits=limits, warm=warm,
+                         protected=protected))
+    summary = next(iter(results.values()))[0][2]
+    print(f"\nsandbox: {summary.sandbox}")
+    print("| workers | kernels | submissions | runs | s per submission (median) | record s "
+          "(median) | ratio warm/cold | need review | same gradebook as cold |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for workers in counts_w:
+        cold = statistics.median(r[0] for r in results[(workers, "cold")])
+        for name, _ in routes:
+            runs = results[(workers, name)]
+            per = statistics.median(r[0] for r in runs)
+            rec = statistics.median(r[1] for r in runs)
+            same = all(r[3] == results[(workers, "cold")][0][3] for r in runs)
+            print(f"| {workers} | {name} | {runs[0][2].total} | {len(runs)} | {per:.2f} | "
+                  f"{rec:.2f} | {per / cold:.2f} | {runs[0][2].needs_review} | "
+                  f"{'yes' if same else 'NO'} |")
+    print(f"\ntarget (issue 10): <= {TARGET} s per submission with 2 workers on 2 cores")
     print(f"(cpus: {os.cpu_count()}; load average at the end {os.getloadavg()[0]:.1f}, at the "
           f"start {load0:.1f}: other work on the machine inflates the times; outputs in {root})")
     return 0

@@ -26,6 +26,7 @@ and becomes ``ipykernel_launcher``. Why it cannot be tampered with by the kernel
 The confinement itself (namespaces, mounts, capabilities) is bubblewrap's; this file only keeps
 one sandbox clean between the kernels it holds, one after the other.
 """
+import gc
 import json
 import os
 import select
@@ -305,6 +306,11 @@ def main():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     protected = _set_dumpable(False)
     failed = _preload(cfg)
+    # what the imports made is shared by every kernel, page by page, until written: the
+    # collector would write to every object's header (and copy every page), so those objects
+    # are moved out of its sight (gc.freeze, the standard library's answer for fork servers)
+    gc.collect()
+    gc.freeze()
     threads = len(os.listdir("/proc/self/task"))
     template = Template(chan, cfg)
     template.send(ready=True, pid=os.getpid(), protected=protected, threads=threads,

@@ -5,8 +5,8 @@ folder per student), skips those already graded (same notebook bytes, same assig
 grader version) unless ``regrade``, and grades the others
 
 * in a process pool sized to the machine (``concurrent.futures``; each worker process keeps one
-  kernel factory, so its spare kernel and its models stay warm across submissions), or in this
-  process when ``workers=1``;
+  kernel factory, so its warm template (:mod:`.template`) and its models serve every submission
+  it grades), or in this process when ``workers=1``;
 
 The sandbox (:func:`~.sandbox.find_sandbox`) is chosen once, here, and handed to every worker;
 without one that isolates kernels the batch grades one submission at a time (it says so on
@@ -64,12 +64,14 @@ class BatchSummary:
     students: list = field(default_factory=list)
     sandbox: str = ""
     workers: int = 1
+    kernels: str = ""
 
     def text(self) -> str:
         return (f"{self.total} submission(s): {self.graded} graded now, {self.skipped} already "
                 f"graded (skipped), {self.needs_review} need review. Gradebook: "
                 f"{self.out / 'gradebook.csv' if self.out else '-'}\n"
-                f"Sandbox: {self.sandbox}; {self.workers} at a time.")
+                f"Sandbox: {self.sandbox}; {self.workers} at a time"
+                + (f"; {self.kernels}." if self.kernels else "."))
 
 
 def _notebooks(folder: Path):
@@ -133,10 +135,10 @@ def safe_name(student: str) -> str:
 _WORKER: dict = {}
 
 
-def _init_worker(assignment_data, limits, box, protected, copied):
+def _init_worker(assignment_data, limits, box, protected, copied, warm=None):
     assignment = Assignment.from_dict(assignment_data)
     factory = KernelFactory(limits, sandbox=box, protected=protected,
-                            warm_models=_models(assignment))
+                            warm_models=_models(assignment), warm=warm)
     # a pool worker ends through multiprocessing, which runs its finalizers but not atexit
     multiprocessing.util.Finalize(None, factory.close, exitpriority=10)
     atexit.register(factory.close)
@@ -183,7 +185,7 @@ _REMOTE: dict = {}
 
 
 def grade_remote(assignment_data, limits, sandbox, student, filename, data, problem, *,
-                 copied="review", unsandboxed_parallel=False):
+                 copied="review", unsandboxed_parallel=False, warm=None):
     """The Dask task: grade one submission on a worker; returns its record.
 
     The worker process keeps its kernel factory and the assignment between tasks, and chooses
@@ -194,13 +196,13 @@ def grade_remote(assignment_data, limits, sandbox, student, filename, data, prob
     import threading
     lock = _REMOTE.setdefault("lock", threading.Lock())
     with lock:
-        key = (assignment_data["sha256"], limits, sandbox)
+        key = (assignment_data["sha256"], limits, sandbox, warm)
         if _REMOTE.get("key") != key:
             if "factory" in _REMOTE:
                 _REMOTE["factory"].close()
             assignment = Assignment.from_dict(assignment_data)
             _REMOTE.update(key=key, assignment=assignment,
-                           factory=KernelFactory(limits, sandbox=sandbox,
+                           factory=KernelFactory(limits, sandbox=sandbox, warm=warm,
                                                  warm_models=_models(assignment)))
             atexit.register(_REMOTE["factory"].close)
             _warm(assignment)
@@ -250,7 +252,7 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
                 dask_address: str | None = None, sandbox: str = "auto",
                 unsandboxed_parallel: bool = False, copied: str = "review",
                 progress: bool = True, factory: KernelFactory | None = None,
-                kernel_mode: str | None = None) -> BatchSummary:
+                warm: bool | None = None, kernel_mode: str | None = None) -> BatchSummary:
     """Grade every submission under ``submissions`` against ``assignment`` into ``out``.
 
     Parameters
@@ -283,6 +285,10 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
     factory : KernelFactory, optional
         Kernels to use when grading in this process (``workers=1``), e.g. to reuse one factory
         for several batches; it must protect the same folders.
+    warm : bool, optional
+        Fork kernels from a pre-imported template inside each worker's sandbox
+        (:mod:`.template`); default yes where the sandbox confines kernels. ``False`` starts
+        every kernel cold (the route before warm kernels, kept for comparison and as a way out).
     kernel_mode : str, optional
         Deprecated and ignored (kernels are always new processes in their own sandbox).
 
@@ -349,15 +355,24 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
               "install bubblewrap, or pass --unsandboxed-parallel to accept the risk",
               file=sys.stderr)
         workers = 1
+    if warm and not box.confined:
+        raise ValueError(f"warm kernels need a sandbox that confines them (bubblewrap); this one "
+                         f"is {box.name!r}: pass warm=None or False, or install bubblewrap")
     summary.sandbox, summary.workers = box.describe(), workers
+    if factory is not None:
+        warm_kernels = factory.warm
+    else:
+        warm_kernels = box.confined if warm is None else warm
+    summary.kernels = ("kernels forked from a warm template in each worker's sandbox"
+                       if warm_kernels else "each kernel started cold")
     try:
         if dask_address:
             _run_dask(todo, assignment, limits, sandbox, dask_address, save, copied,
-                      unsandboxed_parallel)
+                      unsandboxed_parallel, warm)
         elif workers == 1:
-            _run_here(todo, assignment, limits, box, protected, save, factory, copied)
+            _run_here(todo, assignment, limits, box, protected, save, factory, copied, warm)
         else:
-            _run_pool(todo, assignment, limits, box, protected, workers, save, copied)
+            _run_pool(todo, assignment, limits, box, protected, workers, save, copied, warm)
     finally:
         if bar is not None:
             bar.close()
@@ -369,13 +384,13 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
 
 
 def _run_here(todo, assignment, limits, box: Sandbox, protected, save, factory=None,
-              copied="review"):
+              copied="review", warm=None):
     own = factory is None
     if not todo:
         return
     if own:
         factory = KernelFactory(limits, sandbox=box, protected=protected,
-                                warm_models=_models(assignment))
+                                warm_models=_models(assignment), warm=warm)
     try:
         _warm(assignment)
         for s in todo:
@@ -388,7 +403,8 @@ def _run_here(todo, assignment, limits, box: Sandbox, protected, save, factory=N
             factory.close()
 
 
-def _run_pool(todo, assignment, limits, box, protected, workers, save, copied="review"):
+def _run_pool(todo, assignment, limits, box, protected, workers, save, copied="review",
+              warm=None):
     ctx = multiprocessing.get_context("spawn")  # no inherited threads, sockets or kernels
     pending = list(todo)
     attempts: dict = {}
@@ -397,7 +413,7 @@ def _run_pool(todo, assignment, limits, box, protected, workers, save, copied="r
         with cf.ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
                                     initializer=_init_worker,
                                     initargs=(assignment.to_dict(), limits, box, protected,
-                                              copied)) as pool:
+                                              copied, warm)) as pool:
             futures = {}
             queue = list(pending)
 
@@ -438,7 +454,7 @@ def _run_pool(todo, assignment, limits, box, protected, workers, save, copied="r
 
 
 def _run_dask(todo, assignment, limits, sandbox, address, save, copied="review",
-              unsandboxed_parallel=False):
+              unsandboxed_parallel=False, warm=None):
     from distributed import Client, as_completed
     with Client(address) as client:
         data = assignment.to_dict()
@@ -447,7 +463,8 @@ def _run_dask(todo, assignment, limits, sandbox, address, save, copied="review",
             student, filename, content, problem = _job(s)
             fut = client.submit(grade_remote, data, limits, sandbox, student, filename, content,
                                 problem, copied=copied,
-                                unsandboxed_parallel=unsandboxed_parallel, pure=False,
+                                unsandboxed_parallel=unsandboxed_parallel, warm=warm,
+                                pure=False,
                                 key=f"grade-{safe_name(student)}-"
                                     f"{hashlib.sha1(content).hexdigest()[:8]}")
             futures[fut] = s

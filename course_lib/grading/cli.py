@@ -47,6 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--unsandboxed-parallel", action="store_true",
                         help="without a sandbox, still grade several submissions at once "
                              "(accepts that one kernel may read another's answers)")
+    parser.add_argument("--cold-kernels", action="store_true",
+                        help="start every kernel in a sandbox of its own with its own imports "
+                             "(slower); by default, with bubblewrap, kernels are forked one "
+                             "after the other from a template that imported the libraries once "
+                             "inside each worker's sandbox, wiped between kernels")
     parser.add_argument("--copied", choices=("review", "zero"), default="review",
                         help="an answer copied from the library needs review and keeps its "
                              "points (review, the default) or also scores 0 (zero)")
@@ -101,7 +106,8 @@ def run(args) -> int:
                               regrade=args.regrade, limits=limits, dask_address=args.dask,
                               sandbox="none" if args.no_isolation else args.sandbox,
                               unsandboxed_parallel=args.unsandboxed_parallel,
-                              copied=args.copied, progress=not args.quiet)
+                              copied=args.copied, progress=not args.quiet,
+                              warm=False if args.cold_kernels else None)
     except (AssignmentError, FileNotFoundError, SandboxUnavailable) as exc:
         print(f"course grade: {exc}", file=sys.stderr)
         return 2
