@@ -114,17 +114,12 @@ def make_submissions(folder: Path, n: int, fix_imports: bool) -> dict:
     return counts
 
 
-def _run(subs, assignment, out, *, workers, limits, warm, protected):
+def _run(subs, assignment, out, *, workers, limits, warm):
     """``(wall s per submission, median record s, summary, gradebook text)`` of one batch."""
-    from course_lib.grading import KernelFactory, grade_batch
-    factory = None if workers > 1 else KernelFactory(limits, warm=warm, protected=protected)
+    from course_lib.grading import grade_batch
     t0 = time.perf_counter()
-    try:
-        summary = grade_batch(subs, assignment, out, workers=workers, limits=limits,
-                              progress=False, factory=factory, warm=warm)
-    finally:
-        if factory is not None:
-            factory.close()
+    summary = grade_batch(subs, assignment, out, workers=workers, limits=limits, progress=False,
+                          warm=warm)
     wall = time.perf_counter() - t0
     totals = [json.loads(p.read_text())["timings"].get("total")
               for p in (out / "records").glob("*.json")]
@@ -176,7 +171,6 @@ def main(argv=None) -> int:
         print(f"no confining sandbox here ({box.note}): warm kernels need bubblewrap; "
               "only the cold route is measured", file=sys.stderr)
     counts_w = [args.workers] + ([1] if args.serial and args.workers != 1 else [])
-    protected = [str(SOLUTION.parent), str(root)]
     results: dict = {}
     load0 = os.getloadavg()[0]
     for rep in range(args.repeat):
@@ -185,8 +179,7 @@ def main(argv=None) -> int:
             for name, warm in order:
                 out = root / f"out-{name}-{workers}-{rep}"
                 results.setdefault((workers, name), []).append(
-                    _run(subs, assignment, out, workers=workers, limits=limits, warm=warm,
-                         protected=protected))
+                    _run(subs, assignment, out, workers=workers, limits=limits, warm=warm))
     summary = next(iter(results.values()))[0][2]
     print(f"\nsandbox: {summary.sandbox}")
     print("| workers | kernels | submissions | runs | s per submission (median) | record s "

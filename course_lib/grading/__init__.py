@@ -12,7 +12,9 @@ How a grade is made
    calls (question ids, the check, the answer variable) and, by running it once, the check
    records, points, hidden flags and expected values. The solution must pass its own checks.
 2. :mod:`.execute` runs each submission in a fresh kernel (:mod:`.kernels`) inside its own
-   sandbox (:mod:`.sandbox`: bubblewrap), in a temporary folder holding only that notebook,
+   sandbox (:mod:`.sandbox`: bubblewrap; the kernel is forked from a template that imported the
+   libraries once in that worker's sandbox, which is wiped between kernels, :mod:`.template`),
+   in a temporary folder holding only that notebook,
    with per-cell and per-notebook time limits, a memory limit and an output cap, and reads
    each answer out as data (:mod:`._export`), after the student's own check cell where there
    is one.

@@ -278,6 +278,7 @@ def _become_kernel(argv, env, cwd, rlimits, log):
     import runpy
     import tempfile
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    os.setsid()  # its own session and process group, as a cold kernel has (ipykernel signals it)
     fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600)
     null = os.open(os.devnull, os.O_RDONLY)
     os.dup2(null, 0)
