@@ -51,6 +51,10 @@ def _preload(cfg):
             __import__(module)
         except Exception:  # noqa: BLE001 - a kernel then imports it itself (or fails as it would)
             failed.append(module)
+    try:
+        _draw_once()
+    except Exception:  # noqa: BLE001 - an optimisation only
+        failed.append("a first figure")
     if cfg.get("warm"):
         try:
             from course_lib.check import model_from_spec
@@ -60,6 +64,26 @@ def _preload(cfg):
         except Exception:  # noqa: BLE001 - warming is an optimisation only
             failed.append("warm models")
     return failed
+
+
+def _draw_once():
+    """Render one throw-away figure (lines, text, mathtext, an arrow, a legend) the way the inline
+    backend does: the fonts it loads and the glyphs it caches are then every kernel's, and a
+    notebook's first figure no longer costs most of a second. No pyplot figure is made, so a
+    kernel's figures are numbered from 1 as in a fresh process."""
+    if "matplotlib" not in sys.modules:
+        return
+    import io
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure()
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.plot([0, 1], [0, 1], label="x")
+    ax.annotate("a", (0, 0), (1, 1), arrowprops={"arrowstyle": "->"})
+    ax.set_title(r"$\theta_1$, $\dot{\theta}_2$ (rad)")
+    ax.legend()
+    fig.savefig(io.BytesIO(), format="png", bbox_inches="tight")
 
 
 def _others():

@@ -63,8 +63,10 @@ __all__ = ["Limits", "KernelFactory", "kernel_env", "stop_kernel", "PRELOAD"]
 PRELOAD = ("numpy", "scipy.integrate", "sympy", "sympy.physics.mechanics", "matplotlib",
            "matplotlib.pyplot", "course_lib", "course_lib.check", "course_lib.viz")
 #: Imported once more by a warm template: the kernel itself (a cold kernel imports it anyway).
-TEMPLATE_PRELOAD = PRELOAD + ("ipykernel.kernelapp", "ipykernel.ipkernel",
-                              "matplotlib_inline.backend_inline")
+TEMPLATE_PRELOAD = PRELOAD + ("ipykernel.kernelapp", "ipykernel.ipkernel", "ipykernel.debugger",
+                              "IPython.core.debugger", "IPython.core.completerlib",
+                              "IPython.extensions.storemagic", "tornado.gen", "tornado.queues",
+                              "matplotlib_inline.backend_inline", "PIL.PngImagePlugin")
 # the kernel's own command line (after the limits and imports, or after a template's fork)
 _KERNEL_ARGS = ["-f", "{connection_file}", "--HistoryManager.enabled=False",
                 "--IPKernelApp.parent_handle=0"]
