@@ -17,7 +17,9 @@ Two routes, interleaved run by run so that both see the same load on the machine
 once and forks each kernel, :mod:`course_lib.grading.template`). Printed for the default worker
 count (the machine's CPUs) and for one worker: the median over ``--repeat`` runs of wall time per
 submission, the median of the records' own per-submission time, the warm/cold ratio, and
-whether the gradebooks are identical. ``--smoke`` grades 2 submissions once per route (CI).
+whether the gradebooks are identical, and the CPU seconds per submission of the grader and all
+its descendants (which the load of other work on the machine does not inflate). ``--smoke``
+grades 2 submissions once per route (CI).
 """
 from __future__ import annotations
 
@@ -25,9 +27,11 @@ import argparse
 import json
 import os
 import re
+import resource
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -114,18 +118,72 @@ def make_submissions(folder: Path, n: int, fix_imports: bool) -> dict:
     return counts
 
 
+class CpuMeter(threading.Thread):
+    """CPU seconds of this process and of all its descendants while it runs, read from /proc
+    every ``period`` s (a sandboxed process is killed, not reaped by us, so ``getrusage`` would
+    miss it; each process counts with the last value read, so the last ``period`` of each one is
+    missed, alike for both routes). The meter's own CPU is left out."""
+
+    def __init__(self, period=0.2):
+        super().__init__(daemon=True)
+        self.period, self.seen, self.own = period, {}, 0.0
+        self.tick = os.sysconf("SC_CLK_TCK")
+        self.halt = threading.Event()
+
+    def sample(self):
+        stats = {}
+        for entry in os.listdir("/proc"):
+            if entry.isdigit():
+                try:
+                    with open(f"/proc/{entry}/stat") as fh:
+                        fields = fh.read().rsplit(")", 1)[1].split()
+                except (OSError, IndexError):
+                    continue
+                stats[int(entry)] = (int(fields[1]), int(fields[11]) + int(fields[12]), fields[19])
+        me, tree = os.getpid(), {os.getpid()}
+        grew = True
+        while grew:
+            new = {pid for pid, (ppid, _, _) in stats.items() if ppid in tree and pid not in tree}
+            tree |= new
+            grew = bool(new)
+        for pid in tree - {me}:
+            _, ticks, start = stats[pid]
+            self.seen[(pid, start)] = ticks / self.tick
+
+    def run(self):
+        while not self.halt.wait(self.period):
+            self.sample()
+        self.own = time.thread_time()
+
+    def stop(self) -> float:
+        self.sample()
+        self.halt.set()
+        self.join()
+        return sum(self.seen.values())
+
+
+def _self_cpu():
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    return me.ru_utime + me.ru_stime
+
+
 def _run(subs, assignment, out, *, workers, limits, warm):
-    """``(wall s per submission, median record s, summary, gradebook text)`` of one batch."""
+    """``(wall s per submission, median record s, summary, gradebook text, CPU s per
+    submission)`` of one batch."""
     from course_lib.grading import grade_batch
-    t0 = time.perf_counter()
+    meter = CpuMeter()
+    t0, c0 = time.perf_counter(), _self_cpu()
+    meter.start()
     summary = grade_batch(subs, assignment, out, workers=workers, limits=limits, progress=False,
                           warm=warm)
     wall = time.perf_counter() - t0
+    others = meter.stop()
+    cpu = _self_cpu() - c0 - meter.own + others
     totals = [json.loads(p.read_text())["timings"].get("total")
               for p in (out / "records").glob("*.json")]
     totals = [t for t in totals if isinstance(t, (int, float))]
     return (wall / summary.total, statistics.median(totals) if totals else float("nan"), summary,
-            (out / "gradebook.csv").read_text())
+            (out / "gradebook.csv").read_text(), cpu / summary.total)
 
 
 def main(argv=None) -> int:
@@ -183,8 +241,9 @@ def main(argv=None) -> int:
     summary = next(iter(results.values()))[0][2]
     print(f"\nsandbox: {summary.sandbox}")
     print("| workers | kernels | submissions | runs | s per submission (median) | record s "
-          "(median) | ratio warm/cold | need review | same gradebook as cold |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "(median) | ratio warm/cold | CPU s per submission | CPU / cores | need review | "
+          "same gradebook as cold |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for workers in counts_w:
         cold = statistics.median(r[0] for r in results[(workers, "cold")])
         for name, _ in routes:
@@ -192,10 +251,14 @@ def main(argv=None) -> int:
             per = statistics.median(r[0] for r in runs)
             rec = statistics.median(r[1] for r in runs)
             same = all(r[3] == results[(workers, "cold")][0][3] for r in runs)
+            cpu = statistics.median(r[4] for r in runs)
             print(f"| {workers} | {name} | {runs[0][2].total} | {len(runs)} | {per:.2f} | "
-                  f"{rec:.2f} | {per / cold:.2f} | {runs[0][2].needs_review} | "
+                  f"{rec:.2f} | {per / cold:.2f} | {cpu:.2f} | "
+                  f"{cpu / min(workers, os.cpu_count() or 1):.2f} | {runs[0][2].needs_review} | "
                   f"{'yes' if same else 'NO'} |")
-    print(f"\ntarget (issue 10): <= {TARGET} s per submission with 2 workers on 2 cores")
+    print(f"\ntarget (issue 10): <= {TARGET} s per submission with 2 workers on 2 cores; "
+          "'CPU / cores' is what the wall time would be on an otherwise idle machine with every "
+          "core busy (CPU of the grader and of every worker, sandbox, template and kernel)")
     print(f"(cpus: {os.cpu_count()}; load average at the end {os.getloadavg()[0]:.1f}, at the "
           f"start {load0:.1f}: other work on the machine inflates the times; outputs in {root})")
     return 0
