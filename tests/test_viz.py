@@ -248,3 +248,36 @@ def test_explorer_reports_a_failed_simulation_and_keeps_the_last_picture(monkeyp
 ])
 def test_latex_dots_the_rates(expr, latex):
     assert viz.latex(expr) == latex
+
+
+def test_sliders_redraw_and_keep_the_last_picture_when_drawing_fails():
+    from course_lib.viz import Sliders
+
+    def draw(fig, omega):
+        if omega > 5:
+            raise ValueError("too fast")
+        fig.clear()
+        fig.add_subplot().plot([0, 1], [0, omega])
+        return f"omega {omega:g}"
+
+    box = Sliders(draw, {"omega": (1.0, 10.0, 0.5, 2.0)})
+    first = box.image.value
+    assert first[:8] == b"\x89PNG\r\n\x1a\n" and box.message.value == "omega 2"
+    box.controls["omega"].value = 4.0
+    second = box.image.value
+    assert second != first and box.message.value == "omega 4"
+    box.controls["omega"].value = 6.0
+    assert box.image.value == second
+    assert "could not draw" in box.message.value and "too fast" in box.message.value
+
+
+def test_sliders_bad_inputs_say_what_to_give():
+    from course_lib.viz import Sliders
+    with pytest.raises(TypeError, match="draw must be a function"):
+        Sliders("plot", {"a": (0, 1)})
+    with pytest.raises(ValueError, match="at least one slider"):
+        Sliders(lambda fig: None, {})
+    with pytest.raises(ValueError, match="outside"):
+        Sliders(lambda fig, a: None, {"a": (0.0, 1.0, 0.1, 2.0)})
+    with pytest.raises(ValueError, match="empty"):
+        Sliders(lambda fig, a: None, {"a": (1.0, 0.0)})
