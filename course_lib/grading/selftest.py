@@ -93,7 +93,7 @@ def survivors(marker: str) -> list:
     return found
 
 
-def _probe(cfg):  # runs inside the probing kernel: standard library only
+def _probe(cfg):  # noqa: C901 -- shipped to the probing kernel as one source: stdlib only
     import os
     import socket
     import subprocess
