@@ -121,4 +121,7 @@ def test_the_widget_examples_are_the_grashof_types_named():
         assert geo.grashof.kind == kind, (L0, L1, geo.grashof.kind)
     # the defaults the widget starts from are the model's
     explore = cell(T03, "t03-27").source
-    assert "L0=0.30, L1=0.10, L2=0.30, L3=0.25" in explore
+    starts = dict(re.findall(r'"(L\d)": \(\*lengths, ([\d.]+)\)', explore))
+    model = cl.four_bar()
+    assert {k: float(v) for k, v in starts.items()} == {
+        k: model.defaults()[k] for k in ("L0", "L1", "L2", "L3")}, starts

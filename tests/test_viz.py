@@ -281,3 +281,12 @@ def test_sliders_bad_inputs_say_what_to_give():
         Sliders(lambda fig, a: None, {"a": (0.0, 1.0, 0.1, 2.0)})
     with pytest.raises(ValueError, match="empty"):
         Sliders(lambda fig, a: None, {"a": (1.0, 0.0)})
+
+
+def test_sliders_take_choices_as_toggle_buttons():
+    from course_lib.viz import Sliders
+    seen = []
+    box = Sliders(lambda fig, a, branch: seen.append((a, branch)),
+                  {"a": (0.0, 1.0), "branch": ["open", "crossed"]})
+    box.controls["branch"].value = "crossed"
+    assert seen == [(0.5, "open"), (0.5, "crossed")]

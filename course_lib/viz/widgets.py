@@ -391,16 +391,18 @@ class Sliders(widgets.VBox):
         named as in ``controls``); a returned string is shown under the picture. An exception
         it raises (a simulation that fails) is shown there instead, and the last good picture
         stays.
-    controls : mapping of str to (min, max), (min, max, step) or (min, max, step, value)
-        One slider per entry, labelled with its key (put the unit in the key's label text
-        via ``labels``); the value starts at ``value`` or the middle of the range.
+    controls : mapping of str to (min, max), (min, max, step) or (min, max, step, value), or a list of str
+        One slider per numeric entry, labelled with its key (put the unit in the label text via
+        ``labels``); the value starts at ``value`` or the middle of the range. A list of strings
+        gives toggle buttons of those choices instead (the first one chosen): an assembly
+        branch, a working mode.
     labels : mapping of str to str, optional
         The text shown before each slider (default: the key).
     size : (float, float), dpi : int
 
     Attributes
     ----------
-    controls : dict of str to ipywidgets.FloatSlider
+    controls : dict of str to ipywidgets.FloatSlider or ipywidgets.ToggleButtons
     image : ipywidgets.Image
     figure : matplotlib.figure.Figure
     message : ipywidgets.HTML
@@ -431,6 +433,11 @@ class Sliders(widgets.VBox):
         self.draw_fn = draw
         self.controls = {}
         for name, spec in controls.items():
+            if isinstance(spec, list) and spec and all(isinstance(o, str) for o in spec):
+                self.controls[name] = widgets.ToggleButtons(
+                    options=spec, value=spec[0], description=labels.get(name, name),
+                    style={"description_width": "initial"})
+                continue
             start = None
             if not isinstance(spec, Mapping) and len(tuple(spec)) == 4:
                 *spec, start = spec
