@@ -63,7 +63,7 @@ def _hand():
     Jp = plain(J)
     s_dep = -Jp[:, 1:].LUsolve(Jp[:, 0])
     s = sp.Matrix([1, *s_dep])
-    return dict(phi=[plain(x) for x in phi], J=Jp, M=M, J_red=(s.T * M * s)[0, 0],
+    return dict(phi=[plain(x) for x in phi], J=Jp, M=M, J_red=(s.T * M * s)[0, 0], T=plain(T),
                 lambda_x=plain(lam[lam1]), lambda_y=plain(lam[lam2]), F_A_x=plain(F_A[0]),
                 tau=plain(rows[0].subs(tau, 0).subs(lam)))
 
@@ -150,6 +150,11 @@ CORPUS = [
     Case("J_red crank inertia about O", "reduced_mass_matrix",
          J_RED.subs(I1, I1 + m1 * (a1**2 + h1**2)), "fail",
          "the moment of inertia of the crank about its pivot"),
+    # the kinetic energy on the loop (all three rates, or the crank's alone)
+    Case("T all three rates", "kinetic_energy", H["T"], "pass", "correct."),
+    Case("T crank rate only", "kinetic_energy", J_RED * RATES[0]**2 / 2, "pass", "correct."),
+    Case("T coupler inertia about A", "kinetic_energy", H["T"].subs(I2, I2 + m2 * (a2**2 + h2**2)),
+         "fail", "the moment of inertia of the coupler about its pivot"),
     # multipliers and pin forces
     Case("lambda_x by hand", "pin_force", H["lambda_x"], "pass", options={"name": "lambda_x"}),
     Case("lambda_x as lambda1", "pin_force", lam1, "pass", "with the multipliers",

@@ -331,3 +331,116 @@ def test_the_models_own_kinds_judge_a_four_bar_on_the_loop(model):
     assert check.forcing(cl.to_plain(model.eom.forcing), model).status == "pass"
     r = check.mass_matrix(Jr.subs(S("I2"), 0), model)
     assert r.details["matched"] == "no_inertia[2]"
+
+
+# --- the energies on the loop -------------------------------------------------------------------
+RATES = sp.symbols("theta1_dot theta2_dot theta3_dot")
+
+
+def _hand_kinetic_energy():
+    """T = q'^T M q' / 2 of the open tree by hand, and the velocity ratios s = dq/dtheta1 of
+    the loop (J_dep s_dep = -J_1): the dependent rates are s_dep theta1' on the loop."""
+    d = sp.Matrix(RATES)
+    T = sp.expand((d.T * _hand_mass_matrix() * d)[0, 0] / 2)
+    Jq = sp.Matrix(PHI).jacobian([th1, th2, th3])
+    return T, -Jq[:, 1:].LUsolve(Jq[:, :1])
+
+
+def test_kinetic_energy_of_the_model_is_judged_on_the_loop(model):
+    """The reported defect: the model's own T holds the dependent rates theta2', theta3'."""
+    T = cl.to_plain(model.eom.kinetic_energy)
+    assert {"theta2_dot", "theta3_dot"} <= {s.name for s in T.free_symbols}
+    r = check.kinetic_energy(T, model)
+    assert (r.status, r.message) == ("pass", "correct."), r.message
+    assert check.verdict("kinetic_energy", T, model, diagnose=False).status == "pass"
+
+
+def test_kinetic_energy_in_three_forms_passes(model):
+    """By hand with the three rates, with the crank's rate only (theta2', theta3' replaced by
+    the velocity ratios: T = J(q) theta1'**2/2), and with theta2' left in."""
+    T, s_dep = _hand_kinetic_energy()
+    crank = T.subs({RATES[1]: s_dep[0] * RATES[0], RATES[2]: s_dep[1] * RATES[0]})
+    mixed = T.subs(RATES[2], s_dep[1] * RATES[0])
+    assert RATES[1] not in crank.free_symbols and RATES[2] not in crank.free_symbols
+    # the crank-only form is the reduced inertia's energy, checked independently of T
+    r = check.reduced_mass_matrix(sp.diff(crank, RATES[0], 2), model)
+    assert r.status == "pass", r.message
+    for answer in (T, crank, mixed, cl.to_dynamic(T, ["theta1", "theta2", "theta3"])):
+        r = check.kinetic_energy(answer, model)
+        assert (r.status, r.message) == ("pass", "correct."), (r.message, r.diagnosis)
+    # off the loop the forms differ: a judge at unconstrained points would fail two of them
+    at = {th1: 0.3, th2: 1.1, th3: 2.0, RATES[0]: 1.0, RATES[1]: 0.4, RATES[2]: -0.7,
+          **{S(n): v for n, v in model.defaults().items()}}
+    assert abs(float(T.subs(at)) - float(crank.subs(at))) > 1e-3
+
+
+@pytest.mark.parametrize("change, key, words", [
+    ({"I2": "I2 + m2*(a2**2 + h2**2)"}, "inertia_about_pivot[2]",
+     "Your kinetic energy matches the model in which the moment of inertia of the coupler "
+     "about its pivot, I2 + m2*(a2**2 + h2**2), is used as its central inertia I2."),
+    ({"a3": "0", "h3": "0"}, "central_inertia_about_pivot[3]",
+     "Your kinetic energy matches the model in which the rocker turns about its pivot with "
+     "its central inertia I3 alone (the m3*(a3**2 + h3**2) of the parallel-axis theorem is "
+     "missing)."),
+])
+def test_kinetic_energy_inertia_mistakes_are_named_on_the_loop(model, change, key, words):
+    T, s_dep = _hand_kinetic_energy()
+    crank = T.subs({RATES[1]: s_dep[0] * RATES[0], RATES[2]: s_dep[1] * RATES[0]})
+    subs = {S(k): sp.sympify(v) for k, v in change.items()}
+    for answer in (T.subs(subs), crank.subs(subs)):
+        r = check.kinetic_energy(answer, model)
+        assert (r.status, r.message) == ("fail", "your kinetic energy is not the model's.")
+        assert r.details["matched"] == key
+        assert r.diagnosis.startswith(words), r.diagnosis
+
+
+def test_kinetic_energy_core_mistake_on_the_loop(model):
+    T, _ = _hand_kinetic_energy()
+    r = check.kinetic_energy(2 * T, model)
+    assert r.status == "fail" and r.details["matched"] == "kinetic_half"
+    assert r.diagnosis.startswith("Your kinetic energy matches the model in which the factor "
+                                  "1/2 of the kinetic energy is missing")
+
+
+def test_kinetic_energy_of_links_all_on_fixed_pivots_is_not_the_loops(model):
+    """Each link turning about a fixed pivot (the coupler has none): no mistake of the
+    catalogue, the coupler's terms named."""
+    Ii, mi, ai, hi = (sp.symbols(f"{c}1:4") for c in ("I", "m", "a", "h"))
+    T = sum(((Ii[k] + mi[k] * (ai[k]**2 + hi[k]**2)) * RATES[k]**2 / 2 for k in range(3)),
+            sp.S.Zero)
+    r = check.kinetic_energy(T, model)
+    assert (r.status, r.message) == ("fail", "your kinetic energy is not the model's.")
+    assert "matched" not in r.details
+    assert r.diagnosis == ("T differs by terms that involve L1, a2, h2, m2, theta1, theta1_dot, "
+                           "theta2 and theta2_dot.")
+
+
+@pytest.mark.parametrize("answer, status, text", [
+    (sp.Matrix(3, 3, lambda i, j: RATES[i] * RATES[j]), "invalid",
+     "the kinetic energy is a single expression (a scalar); yours is a 3x3 SymPy Matrix."),
+    (RATES[1]**2 + S("tau"), "fail",
+     "the kinetic energy depends on the coordinates and their rates only; yours contains tau."),
+    (S("theta2_ddot") * RATES[1], "fail",
+     "the kinetic energy depends on the coordinates and their rates only; yours contains "
+     "theta2_ddot."),
+    (S("theta4_dot")**2, "invalid", "`theta4_dot` is not a symbol of this model; did you mean "
+                                    "`theta3_dot`?"),
+])
+def test_kinetic_energy_bad_inputs(model, answer, status, text):
+    r = check.kinetic_energy(answer, model)
+    assert r.status == status and r.message.startswith(text), r.message
+
+
+def test_potential_energy_on_the_loop(model):
+    """V holds no rate: the same verdicts as before, and a dependent rate in V is told so (not
+    'not a symbol of this model')."""
+    g = S("g")
+    V = cl.to_plain(model.eom.potential_energy)
+    assert check.potential_energy(V, model).message == "correct."
+    assert check.potential_energy(V + 3 * g, model).message.startswith(
+        "correct, up to a constant: it differs from the model's by 3*g")
+    assert check.potential_energy(V.subs(g, -g), model).details["matched"] == "gravity_sign"
+    for rate in RATES:
+        r = check.potential_energy(V + rate, model)
+        assert (r.status, r.message) == ("fail", "the potential energy depends on the "
+                                                 f"configuration only; yours contains {rate}.")

@@ -34,6 +34,10 @@ The existing ``constraint_jacobian`` kind (:mod:`.derived`) is wrapped for close
 that its diagnosis of a transposed answer, and of a loop traversed the wrong way, are the
 closed-loop provider's (:mod:`course_lib.models.mutations.closed_loop`); the ``output`` kind is
 wrapped so that a closed loop's outputs are judged on the loop, as ``pin_force`` judges them.
+The model's own kinds of :data:`ON_THE_LOOP` judge a four-bar at closed sample points too; the
+kinetic and potential energy on the open tree's form, whose rates are all three angles' (from
+the velocity analysis), so that a T with the dependent rates in it (the model's own, or a
+student's), with the crank's rate alone, or any mix, is right where it is right: on the loop.
 
 Why by hand: no library judges "the same constraint manifold" from a student's expressions;
 the rank test of the Jacobian row space is a few lines of NumPy (SVD) on the library's own
@@ -489,17 +493,40 @@ def _four_bar_like(model):
             and len(getattr(system, "holonomic_constraints", ()) or ()) > 0)
 
 
-#: The existing kinds that a four-bar's answers are judged on the loop for (not the kinetic
-#: energy: the model's T holds the dependent rates, which the reduced equations do not).
-ON_THE_LOOP = ("mass_matrix", "forcing", "potential_energy", "gravity", "equations")
+#: The existing kinds that a four-bar's answers are judged on the loop for, with the form of
+#: the :class:`ClosedLoopReference` they are judged by: the reduced equations (speed
+#: ``theta1'``), except for the energies, judged on the open tree (all three rates, from the
+#: velocity analysis): the model's T holds the dependent rates, and so may a student's; a V
+#: with any rate in it is then told that V holds none, whichever angle's rate it is.
+ON_THE_LOOP = {"mass_matrix": "reduced", "forcing": "reduced", "gravity": "reduced",
+               "equations": "reduced", "kinetic_energy": "augmented",
+               "potential_energy": "augmented"}
 
 
-def loop_judge(base_judge):
+def loop_judge(base_judge, *, form="reduced"):
     """An existing kind's judge, at sample points that close the loop when the model is a
-    four-bar (its reduced equations are functions of all three angles, right only there)."""
+    four-bar (its reduced equations are functions of all three angles, right only there);
+    ``form`` as for :class:`ClosedLoopReference`.
+
+    Examples
+    --------
+    The four-bar's T holds the dependent rates; written with the crank's rate only it is
+    ``J(q) theta1'**2 / 2``, the same energy on the loop:
+
+    >>> import sympy as sp, course_lib as cl
+    >>> model = cl.four_bar()
+    >>> T = cl.to_plain(model.eom.kinetic_energy)
+    >>> sorted(str(s) for s in T.free_symbols if str(s).endswith("_dot"))
+    ['theta1_dot', 'theta2_dot', 'theta3_dot']
+    >>> print(cl.check.kinetic_energy(T, model))
+    ✓ kinetic energy: correct.
+    >>> J = cl.to_plain(model.eom.mass_matrix)[0, 0]
+    >>> cl.check.kinetic_energy(J * sp.Symbol("theta1_dot")**2 / 2, model).status
+    'pass'
+    """
     def judge(kind, answer, ref, opts, meta):
         if _four_bar_like(ref.model) and ref.eom is not None:
-            ref = closed_reference(ref.model, "reduced")
+            ref = closed_reference(ref.model, form)
         return base_judge(kind, answer, ref, opts, meta)
     return judge
 

@@ -468,7 +468,8 @@ KINDS = {
 from .closed_loop import (DOCS as _LOOP_DOCS, ON_THE_LOOP, jacobian_judge,  # noqa: E402
                           loop_judge, loop_kinds, output_judge)
 for _name in ON_THE_LOOP:
-    KINDS[_name] = replace(KINDS[_name], judge=loop_judge(KINDS[_name].judge))
+    KINDS[_name] = replace(KINDS[_name], judge=loop_judge(KINDS[_name].judge,
+                                                          form=ON_THE_LOOP[_name]))
 KINDS["constraint_jacobian"] = replace(KINDS["constraint_jacobian"],
                                        judge=jacobian_judge(judge_constraint_jacobian))
 KINDS["output"] = replace(KINDS["output"], judge=output_judge(judge_output))
