@@ -444,3 +444,25 @@ def test_potential_energy_on_the_loop(model):
         r = check.potential_energy(V + rate, model)
         assert (r.status, r.message) == ("fail", "the potential energy depends on the "
                                                  f"configuration only; yours contains {rate}.")
+
+
+@pytest.mark.parametrize("kind, answer", [
+    ("mass_matrix", lambda J: J + RATES[1]),
+    ("forcing", lambda J: sp.Matrix([J * RATES[1] ** 2])),
+    ("gravity", lambda J: [J * S("theta3_ddot")]),
+])
+def test_reduced_kinds_name_a_dependent_rate_as_such(model, kind, answer):
+    """In the reduced equations (one speed) a dependent rate is told what it is, not
+    'not a symbol of this model'; a name the model lacks keeps the usual message."""
+    J = cl.to_plain(model.eom.mass_matrix)[0, 0]
+    r = getattr(check, kind)(answer(J), model)
+    name = "theta2_dot" if kind != "gravity" else "theta3_ddot"
+    what = "rate of the dependent angle theta2" if kind != "gravity" else \
+        "acceleration of the dependent angle theta3"
+    assert r.status == "invalid"
+    assert r.message.startswith(f"`{name}` is the {what}, not a variable of the reduced "
+                                "equations this check judges (their only speed is the crank's "
+                                "theta1_dot; on the loop"), r.message
+    assert r.message.endswith("Write your answer without it.")
+    r = check.mass_matrix(J + S("theta4_dot"), model)
+    assert r.message.startswith("`theta4_dot` is not a symbol of this model")

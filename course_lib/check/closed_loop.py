@@ -52,6 +52,7 @@ import numpy as np
 import sympy as sp
 
 from ..kinematics import four_bar as kin
+from ..symbols import to_plain
 from .compare import close, compile_answer
 from .derived import constraint_jacobian_at
 from .diagnose import describe_match, join
@@ -147,6 +148,31 @@ class ClosedLoopReference(Reference):
         if form == "motion":
             self._on_motion(self.env)
             self.names = self.names | {"lambda1", "lambda2"}
+
+    def unknown_names_text(self, unknown):
+        """What to say of dependent rates or accelerations in an answer judged in the reduced
+        form (whose one speed is the crank's), or None: read by :func:`.normalize.check_names`.
+        """
+        if self.form != "reduced" or not self.rates:
+            return None
+        aug = self.model.eom.augmented
+        own = set(self.rates) | set(self.accelerations)
+        dependent = {}
+        for q, u in zip(aug.q, aug.u, strict=True):
+            for name, what in ((str(to_plain(u)), "rate"), (str(to_plain(u.diff())),
+                                                            "acceleration")):
+                if name not in own:
+                    dependent[name] = (what, str(to_plain(q)))
+        used = sorted(set(unknown) & set(dependent))
+        if not used:
+            return None
+        angle, crank, rate = dependent[used[0]][1], self.q[0], self.rates[0]
+        parts = [f"`{n}` is the {dependent[n][0]} of the dependent angle {dependent[n][1]}"
+                 for n in used]
+        return (f"{join(parts)}, not a variable of the reduced equations this check judges "
+                f"(their only speed is the crank's {rate}; on the loop {angle}_dot = "
+                f"(d {angle}/d {crank}) {rate}, from the velocity analysis). Write your answer "
+                f"without {'it' if len(used) == 1 else 'them'}.")
 
     def _on_motion(self, env):
         s, b = env["_ratio"], env["_bias"]

@@ -499,6 +499,10 @@ def check_names(prog, ref):
     has ``m1, m2``) lists the family rather than guessing one of its members.
     """
     unknown = prog.names - ref.names
+    explain = getattr(ref, "unknown_names_text", None)  # a reference's own word on some names
+    text = explain(unknown) if unknown and explain is not None else None
+    if text:
+        raise AnswerError("invalid", text)
     if unknown:
         allowed = sorted(ref.names - {"t"})
         bases = {q.rstrip("0123456789") for q in ref.q}
