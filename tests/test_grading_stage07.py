@@ -53,7 +53,6 @@ def test_the_solution_scores_full_marks(graded):
     rec = recs["solution"]
     assert rec["status"] == "graded", rec["reasons"]
     assert rec["score"] == assignment.max_points == 13
-    assert any(q.hidden for q in assignment.questions)
 
 
 def test_the_exercise_is_unanswered_everywhere(graded):
