@@ -32,7 +32,8 @@ machine). The baseline column is :data:`BASELINE_WARM_MS` unless ``--baseline DI
 the previous implementation (``git archive d5a80d6 course_lib | tar -x -C DIR``), which is then
 measured in the same run, on the same machine, side by side.
 
-Run: ``python benchmarks/bench_check.py [repeats] [cold_runs] [--baseline DIR]``
+Run: ``python benchmarks/bench_check.py [repeats] [cold_runs] [--baseline DIR]``, or
+``--smoke`` (one repeat, one cold run, the double pendulum only).
 """
 from __future__ import annotations
 
@@ -152,12 +153,14 @@ def baseline_warm(directory, repeats, name):
             json.loads(out.stdout.strip().splitlines()[-1]).items()}
 
 
-def main(repeats=15, cold_runs=3, baseline=None):
+def main(repeats=15, cold_runs=3, baseline=None, models=None):
     import course_lib.models.furuta  # noqa: F401 - cl.models.furuta in MODELS
     from course_lib.check.reference import clear_cache
     base_warm = dict(BASELINE_WARM_MS)
     rows = []
     for name, (build, inertia) in MODELS.items():
+        if models is not None and name not in models:
+            continue
         if baseline is not None:
             base_warm.update(baseline_warm(baseline, repeats, name))
         model = eval(build, {"cl": cl})  # noqa: S307 - the table above
@@ -190,6 +193,9 @@ def main(repeats=15, cold_runs=3, baseline=None):
 
 if __name__ == "__main__":
     argv = sys.argv[1:]
+    if "--smoke" in argv:      # every code path once, on the smallest model (tests/test_benchmarks.py)
+        main(1, 1, models=("double pendulum",))
+        sys.exit(0)
     base_dir = None
     if "--baseline" in argv:
         i = argv.index("--baseline")

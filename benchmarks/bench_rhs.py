@@ -67,7 +67,11 @@ def main():
     ap.add_argument("--calls", type=int, default=5000)
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--no-pydy", action="store_true", help="skip PyDy (its Cython build is slow)")
+    ap.add_argument("--smoke", action="store_true",
+                    help="every code path at the smallest size: --sizes 2 --calls 20 --repeat 1")
     args = ap.parse_args()
+    if args.smoke:
+        args.sizes, args.calls, args.repeat = [2], 20, 1
     cols = ["hand", "python", "C", "auto", "PyDy numpy", "PyDy LU"]
     rows, builds = [], []
     for n in args.sizes:

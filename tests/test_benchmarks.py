@@ -18,13 +18,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = sorted((ROOT / "benchmarks").glob("bench_*.py"))  # _timing.py is their helper
 
-# Until a script has its --smoke flag, the tiny arguments it already takes (scripts changed on
-# other branches now; drop an entry once its script accepts --smoke).
-SMALL_ARGS = {
-    "bench_rhs.py": ["--calls", "200", "--repeat", "1"],
-    "bench_check.py": ["1"],
-    "bench_grading.py": ["--n", "2", "--workers", "1", "--no-serial"],
-}
+# Until a script has its --smoke flag, the tiny arguments it already takes (drop an entry once
+# its script accepts --smoke; every script does today).
+SMALL_ARGS: dict = {}
 
 
 def smoke_args(script: Path) -> list[str]:

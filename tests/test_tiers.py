@@ -46,14 +46,6 @@ def test_quick_tier_has_no_notebook_kernel_or_browser_test(quick):
         "a test that only reads notebooks is quick"
 
 
-def test_every_notebook_cell_is_a_kernel_test(everything):
-    def cells(nodes):
-        return [n for n in nodes if n.startswith(("tutorials/", "solutions/"))]
-    notebooks, kernel = cells(everything), cells(collected("-m", "kernel"))
-    assert {n.split("/")[0] for n in notebooks} == {"tutorials", "solutions"}
-    assert kernel == notebooks
-
-
 def test_quick_arguments_run_in_parallel_without_notebooks():
     assert "--nbval" not in tasks.QUICK_ARGS and "-n" in tasks.QUICK_ARGS
     assert tasks.QUICK_MARKERS == "not slow and not kernel and not browser"
@@ -75,6 +67,10 @@ def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
 def test_the_streams_of_the_full_run_select_every_item_exactly_once(everything):
     """`tasks.py test` runs STREAMS side by side: together they are PYTEST_ARGS, no item twice."""
     def listed(selection):
+        selection = list(selection)
+        if "-n" in selection:            # xdist workers would each collect again: not needed
+            k = selection.index("-n")
+            del selection[k:k + 2]
         cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
                *selection]
         done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
@@ -89,6 +85,12 @@ def test_the_streams_of_the_full_run_select_every_item_exactly_once(everything):
     assert sorted(joined) == sorted(everything), (
         f"missing: {sorted(set(everything) - set(joined))[:5]}, "
         f"extra: {sorted(set(joined) - set(everything))[:5]}")
+    # every notebook cell runs in one of the two notebook streams (never in the unit stream,
+    # which leaves the kernel tier out)
+    cells = [n for n in everything if n.startswith(("tutorials/", "solutions/"))]
+    assert {n.split("/")[0] for n in cells} == {"tutorials", "solutions"}
+    assert sorted(cells) == sorted(n for n in streams["grading"] + streams["notebooks"]
+                                   if n.startswith(("tutorials/", "solutions/")))
     solutions = streams["grading"]
     assert any(n.startswith("solutions/") for n in solutions)
     assert any("test_solution_scores_full_marks" in n for n in solutions), \
