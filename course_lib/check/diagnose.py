@@ -232,7 +232,9 @@ def describe_full(label, kind, matches, details):
     details["also_matches"] = [m.key for m in matches[1:]]
     text = describe_match(label, first)
     family = first.family.split("+")[0]
-    others = [m.title for m in matches[1:] if m.family.split("+")[0] != family][:2]
+    # two mistakes told in the same words (a family and its all-links form) are named once
+    others = list(dict.fromkeys(m.title for m in matches[1:]
+                                if m.family.split("+")[0] != family))[:2]
     if others:
         text += (f" (From the {label} alone this cannot be told apart from the model in "
                  f"which {join(others, 'or')}.)")
