@@ -427,13 +427,18 @@ ALL = [(stage, c) for stage, cases in CORPUS.items() for c in cases]
 # --- the two paths -----------------------------------------------------------------------------
 def in_notebook(case, qid):
     """The check as a student calls it; returns the result and the question the grader builds."""
+    return check_in_notebook(case, qid, None if case.kind == "compare" else model(case.model))
+
+
+def check_in_notebook(case, qid, on_model, *, options=None):
+    """``in_notebook`` on a given model (the stage files' corpora), ``options`` added to the case's."""
     clear()
-    options = dict(case.options or {})
+    options = {**(options or {}), **dict(case.options or {})}
     if case.kind == "compare":
         result = cl.check.compare(case.expected, case.answer, question=qid, points=2)
     else:
         check = getattr(cl.check, case.kind)
-        result = check(case.answer, model(case.model), question=qid, points=2, **options)
+        result = check(case.answer, on_model, question=qid, points=2, **options)
     rec = next(r for r in REGISTRY if r["question"] == qid)
     expected = None
     if case.kind == "compare":
@@ -464,10 +469,8 @@ def test_corpus_is_large_enough():
     assert len(set(zip([s for s, _ in ALL], names, strict=True))) == len(names)
 
 
-@pytest.mark.parametrize("stage,case", ALL, ids=[f"{s}-{c.name}" for s, c in ALL])
-def test_grade_is_the_verdict_seen(stage, case):
-    seen, question = in_notebook(case, f"q{stage}")
-    grade = graded(case, question)
+def assert_graded_as_seen(case, seen, grade):
+    """The grade equals the verdict seen (status, score, words), and the case's words are there."""
     assert seen.status == case.status, (seen.message, seen.diagnosis)
     assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message,
                                                                      seen.message)
@@ -483,6 +486,13 @@ def test_grade_is_the_verdict_seen(stage, case):
         assert case.text in f"{seen.message} {seen.diagnosis or ''}", (seen.message,
                                                                       seen.diagnosis)
     assert "Please tell your instructor" not in seen.message
+
+
+@pytest.mark.parametrize("stage,case", ALL, ids=[f"{s}-{c.name}" for s, c in ALL])
+def test_grade_is_the_verdict_seen(stage, case):
+    seen, question = in_notebook(case, f"q{stage}")
+    grade = graded(case, question)
+    assert_graded_as_seen(case, seen, grade)
     assert "Please report this" not in seen.message
     if case.name == "M link 2's inertia missing off the diagonal":
         assert "link 1" not in seen.diagnosis.lower() and "I1" not in seen.diagnosis

@@ -18,9 +18,8 @@ import pytest
 import sympy as sp
 
 import course_lib as cl
+import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib import four_bar_dynamics as fbd
-from course_lib.check import REGISTRY, clear
-from course_lib.grading.assignment import Question
 from test_graded_as_seen import graded  # noqa: E402  (tests/ is on sys.path): the grader's path
 
 t = sp.Symbol("t")
@@ -189,15 +188,8 @@ CORPUS = [
 
 # --- the two paths -----------------------------------------------------------------------------
 def in_notebook(case, qid):
-    clear()
-    check = getattr(cl.check, case.kind)
-    result = check(case.answer, model(), question=qid, points=2, **dict(case.options or {}))
-    rec = next(r for r in REGISTRY if r["question"] == qid)
-    question = Question(id=qid, kind=rec["kind"], points=float(rec["points"]),
-                        hidden=bool(rec["hidden"]), answer="answer", model=rec.get("model"),
-                        options=dict(rec.get("options") or {}), expected=None)
-    clear()
-    return result, question
+    """The check as a student calls it (test_graded_as_seen's path, on this stage's model)."""
+    return gas.check_in_notebook(case, qid, model())
 
 
 def test_corpus_is_large_enough():
@@ -210,15 +202,4 @@ def test_corpus_is_large_enough():
 def test_grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q03")
     grade = graded(case, question)
-    assert seen.status == case.status, (seen.message, seen.diagnosis)
-    assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message,
-                                                                     seen.message)
-    if isinstance(case.answer, str):
-        assert "is text" in grade.message and "never run as code" in grade.message
-    else:
-        assert grade.message == seen.message
-        assert grade.diagnosis == seen.diagnosis
-    if case.text is not None:
-        assert case.text in f"{seen.message} {seen.diagnosis or ''}", (seen.message,
-                                                                      seen.diagnosis)
-    assert "Please tell your instructor" not in seen.message
+    gas.assert_graded_as_seen(case, seen, grade)

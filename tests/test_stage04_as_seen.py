@@ -15,7 +15,6 @@ asserted.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,13 +22,9 @@ import pytest
 import sympy as sp
 
 import course_lib as cl
-from course_lib.check import REGISTRY, clear
+import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
-from course_lib.grading import _export
-from course_lib.grading.assignment import Question
-from course_lib.grading.execute import Exported
-from course_lib.grading.verdict import judge
 from stage04_answers import (L1, L2, closure_forms, jacobian_rows, leg_angle,  # tests/ on sys.path
                              leg_angle_acos_form, slider_B, slider_travel)
 
@@ -169,21 +164,11 @@ CASES = corpus()
 
 
 def in_notebook(case, qid):
-    clear()
-    check = getattr(cl.check, case.kind)
-    result = check(case.answer, case.model or MODEL, question=qid, points=2,
-                   **(case.options or {}))
-    rec = next(r for r in REGISTRY if r["question"] == qid)
-    question = Question(id=qid, kind=rec["kind"], points=float(rec["points"]),
-                        hidden=bool(rec["hidden"]), answer="answer", model=rec.get("model"),
-                        options=dict(rec.get("options") or {}), expected=None)
-    clear()
-    return result, question
+    """The check as a student calls it (test_graded_as_seen's path, on this stage's model)."""
+    return gas.check_in_notebook(case, qid, case.model or MODEL)
 
 
-def graded(case, question):
-    data = json.loads(json.dumps(_export.encode(case.answer)))  # what crosses the wire
-    return judge(question, Exported(key="answer:" + question.id, data=data, where="check cell"))
+graded = gas.graded
 
 
 def test_corpus_is_large_enough():
@@ -195,12 +180,8 @@ def test_corpus_is_large_enough():
 def test_grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q04")
     grade = graded(case, question)
-    assert seen.status == case.status, (seen.message, seen.diagnosis)
-    assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message, seen.message)
+    gas.assert_graded_as_seen(case, seen, grade)
     assert grade.message == seen.message and grade.diagnosis == seen.diagnosis
     assert seen.details.get("matched") == case.matched, seen.details
     if case.status != "pass" and case.matched is not None:
         assert seen.diagnosis, case.name
-    if case.text is not None:
-        assert case.text in f"{seen.message} {seen.diagnosis or ''}"
-    assert "Please tell your instructor" not in seen.message

@@ -11,7 +11,6 @@ linear bicycle model.
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,11 +18,7 @@ import pytest
 import sympy as sp
 
 import course_lib as cl
-from course_lib.check import REGISTRY, clear
-from course_lib.grading import _export
-from course_lib.grading.assignment import Question
-from course_lib.grading.execute import Exported
-from course_lib.grading.verdict import judge
+import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 
 MODELS = {"double": cl.double_pendulum(), "vehicle": cl.vehicle()}
 
@@ -40,23 +35,11 @@ class Case:
 
 
 def in_notebook(case, qid):
-    """The check as a student calls it, and the question the grader builds from its record."""
-    clear()
-    check = getattr(cl.check, case.kind)
-    result = check(case.answer, MODELS[case.model], question=qid, points=2,
-                   **dict(case.options or {}))
-    rec = next(r for r in REGISTRY if r["question"] == qid)
-    question = Question(id=qid, kind=rec["kind"], points=float(rec["points"]),
-                        hidden=bool(rec["hidden"]), answer="answer", model=rec.get("model"),
-                        options=dict(rec.get("options") or {}), expected=None)
-    clear()
-    return result, question
+    """The check as a student calls it (test_graded_as_seen's path, on this stage's model)."""
+    return gas.check_in_notebook(case, qid, MODELS[case.model])
 
 
-def graded(case, question):
-    """The grader's verdict on the answer as the grading kernel exports it (through JSON)."""
-    data = json.loads(json.dumps(_export.encode(case.answer)))
-    return judge(question, Exported(key="answer:" + question.id, data=data, where="check cell"))
+graded = gas.graded
 
 
 t = sp.Symbol("t")
@@ -194,10 +177,7 @@ def test_corpus_is_large_enough():
 def test_grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q07")
     grade = graded(case, question)
-    assert seen.status == case.status, (seen.message, seen.diagnosis)
-    assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message, seen.message)
+    gas.assert_graded_as_seen(case, seen, grade)
     assert grade.message == seen.message and grade.diagnosis == seen.diagnosis
-    if case.text is not None:
-        assert case.text in f"{seen.message} {seen.diagnosis or ''}", (seen.message, seen.diagnosis)
     if case.status != "pass":
         assert seen.score == 0 and (seen.diagnosis or seen.message)
