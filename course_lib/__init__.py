@@ -2,7 +2,7 @@
 
 Import it in notebooks as ``import course_lib as cl``.
 """
-from . import check, codegen, linear, models
+from . import check, codegen, linear, models, roundoff
 from .linear import linearize
 from .eom import EOM, lagrange
 from .models import (double_pendulum, four_bar, furuta_pendulum, pendulum_chain, single_pendulum,
@@ -12,7 +12,7 @@ from .statespace import StateSpace, statespace
 from .symbols import to_dynamic, to_plain
 
 __version__ = "0.1.0"
-__all__ = ["check", "codegen", "models", "viz", "notebooks", "linear", "linearize", "EOM", "lagrange",
+__all__ = ["check", "codegen", "models", "roundoff", "viz", "notebooks", "linear", "linearize", "EOM", "lagrange",
            "single_pendulum", "double_pendulum", "pendulum_chain", "furuta_pendulum", "four_bar",
            "vehicle",
            "to_plain", "to_dynamic", "simulate", "SimulationResult", "SimulationError",

@@ -72,7 +72,7 @@ def complex_step_jacobian(fun, env, names, *, h=_H):
     >>> f = lambda e: np.stack([np.sin(e["a"]) * e["b"], e["a"] ** 2])
     >>> J = complex_step_jacobian(f, {"a": np.array([0.0, 1.0]), "b": np.array([2.0, 3.0])},
     ...                           ["a", "b"])
-    >>> np.round(J[:, :, 1], 12).tolist()      # at a = 1, b = 3
+    >>> (np.round(J[:, :, 1], 12) + 0.0).tolist()      # at a = 1, b = 3
     [[1.620906917604, 0.841470984808], [2.0, 0.0]]
     """
     names = list(names)

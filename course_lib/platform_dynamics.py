@@ -261,7 +261,7 @@ class Segment:
     --------
     >>> seg = Segment([0.0, 0.0, 0.0], [0.0, 0.0, -0.6], 1.0)
     >>> pose, twist, accel = seg(0.5)
-    >>> pose.round(6).tolist(), twist.round(6).tolist()
+    >>> (pose.round(6) + 0.0).tolist(), (twist.round(6) + 0.0).tolist()
     ([0.0, 0.0, -0.3], [0.0, 0.0, -1.125])
     """
 

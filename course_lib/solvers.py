@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .codegen.compiled import CompiledLoop
+from .roundoff import below
 
 __all__ = ["compiled_stepper", "CompiledStepper", "CompiledRun", "compare_solvers",
            "SolverComparison", "SolverRow", "FIXED", "ADAPTIVE", "COMPILED_ADAPTIVE"]
@@ -32,6 +33,9 @@ __all__ = ["compiled_stepper", "CompiledStepper", "CompiledRun", "compare_solver
 FIXED = ("ode3", "ode4", "ode5")
 ADAPTIVE = ("RK45", "RK23", "DOP853", "LSODA", "BDF", "Radau")
 COMPILED_ADAPTIVE = {"RK45 (compiled)": "RK45", "RK23 (compiled)": "RK23"}
+# Relative errors below this are round-off (of the run and of its reference) and differ between
+# machines: SolverComparison.table prints them as "below 1e-11" (course_lib.roundoff).
+_ERROR_FLOOR = 1e-11
 
 
 def _c_double(v):
@@ -252,7 +256,8 @@ class SolverComparison:
         out = [f"| method | kind | setting | max rel. error of {self.component} | CPU (s) | "
                "rhs evaluations |", "|---|---|---|---|---|---|"]
         for r in self.rows:
-            err = r.message or f"{r.error:.3g}"
+            # an error at the level of round-off differs between machines: its bound is printed
+            err = r.message or below(r.error, _ERROR_FLOOR, fmt=".3g")
             nf = "" if r.nfev is None else str(r.nfev)
             out.append(f"| {r.method} | {r.kind} | {r.setting} | {err} | {r.cpu_time:.3g} | {nf} |")
         return "\n".join(out)

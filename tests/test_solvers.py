@@ -97,7 +97,17 @@ def test_compiled_rk45_has_scipys_error_against_a_tight_reference(car):
     py, c = cmp.rows
     assert c.kind == "adaptive, compiled" and not c.message and py.nfev == c.nfev
     assert 1e-9 < py.error < 1e-4
-    assert abs(c.error - py.error) < 1e-6 * py.error
+    # the compiled loop's samples equal SciPy's to round-off: 1e-12 of the largest |x| of the
+    # whole state (course_lib.codegen.adaptive; tested above). Both errors are that difference
+    # over the same reference's largest |phi|, so they may differ by as much, no more (not by a
+    # fraction of the error itself: that asked the two runs to agree to 1e-15 of |x|)
+    from course_lib.codegen.adaptive import compiled_adaptive
+    whole = compiled_adaptive(car, "RK45").run(np.zeros(6), (0.0, 5.0), rtol=1e-6, atol=1e-9,
+                                               inputs=STEER)
+    promised = 1e-12 * np.max(np.abs(whole.x)) / np.max(np.abs(cmp.reference_x))
+    assert abs(c.error - py.error) <= promised
+    assert np.max(np.abs(cmp.samples["RK45 (compiled)"] - cmp.samples["RK45"])) \
+        <= 1e-12 * np.max(np.abs(whole.x))
     assert "| RK45 (compiled) | adaptive, compiled | rtol = 1e-06 |" in cmp.table()
 
 

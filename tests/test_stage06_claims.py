@@ -145,5 +145,5 @@ def test_cost_of_the_response_equals_x0_p_x0_as_printed(where):
 
 @pytest.mark.parametrize("where", [(T06, "t06-24"), (S06, "s06-31")])
 def test_c_and_python_agree_as_printed(where):
-    diff, = numbers(r"largest difference C vs Python ([\d.e+-]+)", stored(*where), where)
+    diff, = numbers(r"largest difference C vs Python (?:below )?([\d.e+-]+)", stored(*where), where)
     assert diff < 1e-9

@@ -301,7 +301,7 @@ def test_dropping_coriolis_creates_energy_as_stated():
 
 
 def test_hand_equations_simulate_like_the_generated_ones_as_stated():
-    (stated,) = numbers(r"largest difference over the first 3 s: (\S+) rad",
+    (stated,) = numbers(r"largest difference over the first 3 s: (?:below )?(\S+) rad",
                         stored_output(T02, "t02-34c"), "02 hand vs generated")
     assert stated < 1e-9
     assert "The two agree to the solver's tolerance" in text(T02, "t02-34d")

@@ -36,6 +36,7 @@ import scipy.linalg as sla
 import sympy as sp
 from scipy.optimize import minimize_scalar
 
+from ..roundoff import below
 from .dynamics import _equilibrium, _linear_mutations
 from .normalize import AnswerError, is_unanswered
 from .result import make_result
@@ -253,7 +254,8 @@ def judge_lqr_gain(kind, answer, ref, opts, meta):
             return make_result("pass", f"correct: the closed loop is stable (slowest pole "
                                        f"{worst_text} 1/s) and K = R^-1 B' P_K with P_K the "
                                        f"cost matrix of your gain (relative residual "
-                                       f"{res:.1e}): the LQR gain of your Q and R.", meta,
+                                       f"{below(res, 1e-10)}): the LQR gain of your Q and R.",
+                               meta,
                                equivalent=True, details=details)
         if stable:
             message = (f"K stabilizes the loop but is not the LQR gain of these Q and R: "

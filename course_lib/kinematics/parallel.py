@@ -228,7 +228,7 @@ class ThreeRRR(_Platform):
 
         Examples
         --------
-        >>> ThreeRRR.symmetric().base.round(3).tolist()
+        >>> (ThreeRRR.symmetric().base.round(3) + 0.0).tolist()      # + 0.0: no -0.0
         [[0.0, 0.4], [-0.346, -0.2], [0.346, -0.2]]
         """
         return cls(_circle(base_radius, 0.0), _circle(platform_radius, offset),
@@ -780,7 +780,8 @@ def platform_rates(geometry, pose, q, qdot, qddot=(0.0, 0.0, 0.0)) -> Rates:
     --------
     >>> g = ThreeRRR.symmetric()
     >>> q = inverse_kinematics(g, [0.0, 0.0, 0.0])
-    >>> platform_rates(g, [0.0, 0.0, 0.0], q, qdot=[1.0, 1.0, 1.0]).twist.round(6).tolist()
+    >>> twist = platform_rates(g, [0.0, 0.0, 0.0], q, qdot=[1.0, 1.0, 1.0]).twist
+    >>> (twist.round(6) + 0.0).tolist()      # + 0.0: a round-off -0.0 prints as 0.0
     [0.0, 0.0, -3.0]
 
     (equal joint rates of the symmetric platform in its symmetric mode: a pure rotation)
@@ -1002,8 +1003,19 @@ class Singularity:
                 "combined": "combined singularity (det A = det B = 0)"}[self.kind]
         legs = f" at leg(s) {', '.join(str(i + 1) for i in self.serial_legs)}" \
             if self.serial_legs else ""
-        return (f"{text}{legs}: serial measure {self.serial_measure:.3g}, parallel measure "
-                f"{self.parallel_measure:.3g} (tolerance {self.tolerance:g})")
+        return (f"{text}{legs}: serial measure {_measure_text(self.serial_measure)}, parallel "
+                f"measure {_measure_text(self.parallel_measure)} (tolerance {self.tolerance:g})")
+
+
+def _measure_text(value):
+    """A measure to 3 figures; at a singular pose it is round-off: printed as a bound."""
+    return f"below {_MEASURE_FLOOR:.0e}" if abs(value) < _MEASURE_FLOOR else f"{value:.3g}"
+
+
+# A measure computed at a pose found to be singular (exactly, or by a root finder converged to
+# ~1e-12) is round-off, whose digits depend on the machine; printed as "below 1e-09". Far below
+# any tolerance a student would use (the default is 1e-6).
+_MEASURE_FLOOR = 1e-9
 
 
 def _measures(g, jac, q):

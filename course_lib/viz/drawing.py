@@ -65,7 +65,7 @@ class Drawing:
     >>> model = cl.single_pendulum()
     >>> d = Drawing(model)
     >>> xy = d.positions(np.array([0.0]), model.parameter_values(L=0.4))
-    >>> np.round(xy["tip"], 3).tolist()
+    >>> (np.round(xy["tip"], 3) + 0.0).tolist()
     [0.0, -0.4]
     """
 

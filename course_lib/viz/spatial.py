@@ -57,7 +57,7 @@ class Spatial:
     >>> model = cl.furuta_pendulum()
     >>> s = Spatial(model)
     >>> p = model.parameter_values(L1=0.1, L2=0.2)
-    >>> np.round(s.positions([0.0, np.pi], p)["tip"], 3).tolist()   # upright, arm along x
+    >>> (np.round(s.positions([0.0, np.pi], p)["tip"], 3) + 0.0).tolist()   # upright, arm along x
     [0.1, 0.0, 0.2]
     """
 
