@@ -34,13 +34,15 @@ from pathlib import Path
 
 import pytest
 
+import tasks
+
 ROOT = Path(__file__).resolve().parent
 
 # test files (fnmatch patterns) that start kernels: every grading test does, unless listed pure
 KERNEL_FILES = {"test_grading*.py"}
 PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py"}
 BROWSER_FILES = {"test_browser.py"}
-SLOW_FILES = {"test_benchmarks.py", "test_tiers.py"}
+SLOW_FILES = {"test_benchmarks.py"}
 # fixtures (tests/conftest.py) that execute notebooks: a test using one is a kernel test
 KERNEL_FIXTURES = {"solution_records", "solution_assignment", "run_notebook"}
 
@@ -94,6 +96,22 @@ def _refuse_kernels(config):
     config.stash[KERNEL_GUARD] = guard
 
 
+def pytest_addoption(parser):
+    parser.addoption("--course-stream", default=None, choices=sorted(tasks.STREAMS),
+                     help="run only the items of this stream of `tasks.py test` "
+                          "(tasks.stream_of decides each item's stream)")
+
+
+def _relative(item) -> str:
+    path = getattr(item, "path", None)
+    if path is None:
+        return ""
+    try:
+        return Path(path).resolve().relative_to(ROOT).as_posix()
+    except ValueError:          # outside the course (a test's own tmp_path): by its file name
+        return f"tests/{Path(path).name}"
+
+
 def pytest_configure(config):
     config.stash[RECORDS_DIR] = Path(tempfile.mkdtemp(prefix="course-records-"))
     if "not kernel" in (config.option.markexpr or ""):
@@ -121,13 +139,19 @@ def nbval_records_dir(pytestconfig) -> Path:
 @pytest.hookimpl(tryfirst=True)          # markers in place before -m deselects by them
 def pytest_collection_modifyitems(session, config, items):
     groups = ([], [], [])                   # the rest, the readers of nbval's records, browser
+    stream, other = config.getoption("--course-stream", None), []
     for item in items:
         tiers = tier(item)
         for marker in sorted(tiers):
             item.add_marker(marker)
+        if stream is not None and tasks.stream_of(_relative(item), tiers) != stream:
+            other.append(item)
+            continue
         reader = "solution_records" in getattr(item, "fixturenames", ())
         groups[2 if "browser" in tiers else 1 if reader else 0].append(item)
     items[:] = [it for group in groups for it in group]
+    if other:
+        config.hook.pytest_deselected(items=other)
 
 
 def _solution_stem(item):

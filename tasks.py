@@ -41,24 +41,44 @@ QUICK_ARGS = ["tests", "course_lib", "-m", QUICK_MARKERS, "-n",
               "--ignore-glob=course_lib/*.ipynb"]
 _NBVAL = ["--nbval", "--nbval-current-env", "--nbval-sanitize-with", "tests/nbval_sanitize.cfg"]
 _IGNORE = ["--ignore-glob=tests/*.ipynb", "--ignore-glob=course_lib/*.ipynb"]
-# `test` without extra arguments: the same items as PYTEST_ARGS, split into streams that run at
-# the same time, each in its own pytest process (tests/test_tiers.py checks that together they
-# select every item of PYTEST_ARGS exactly once). A kernel spends most of its time in one
-# single-threaded process (SymPy), so two streams of notebooks keep two cores busy where one
-# pytest would keep one; the unit tests spread over two pytest-xdist workers meanwhile. The
-# grading stream holds the solution notebooks together with the tests that read nbval's check
-# records of them (tests/test_exercises.py, see conftest.py) and the grading tests; nbval cannot
-# run under pytest-xdist, hence processes rather than workers for the notebooks.
-_GRADING = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "tests").glob("test_grading*.py"))
+# `test` without extra arguments: the items of PYTEST_ARGS split into streams that run at the
+# same time, each in its own pytest process. Which stream runs an item is decided by one
+# function, stream_of(path, markers), applied by the root conftest.py to the items of each
+# stream's collection (option --course-stream): so every item runs in exactly one stream by
+# construction; the paths below only spare each stream the collection of what it never runs
+# (tests/test_tiers.py checks that they cover every item stream_of gives the stream). A kernel
+# spends most of its time in one single-threaded process (SymPy), so two streams of notebooks
+# keep two cores busy where one pytest would keep one; the unit tests spread over two
+# pytest-xdist workers meanwhile. The grading stream holds the solution notebooks together with
+# the tests that read nbval's check records of them (tests/test_exercises.py, see conftest.py)
+# and the grading tests; nbval cannot run under pytest-xdist, hence processes, not workers.
+_GRADING_FILES = ("test_exercises.py", "test_grading*.py")
+_GRADING = sorted(str(p.relative_to(ROOT)) for pattern in _GRADING_FILES
+                  for p in (ROOT / "tests").glob(pattern))
 STREAMS = {
-    "unit": ["tests", "course_lib", "-m", "not kernel and not browser", "-n",
-             str(min(2, os.cpu_count() or 1)), *_IGNORE],
-    "grading": ["solutions", "tests/test_exercises.py", *_GRADING, *_NBVAL, "-m", "kernel",
-                *_IGNORE],
-    "notebooks": ["tests", "tutorials", *_NBVAL, "-m", "kernel or browser",
-                  "--ignore=tests/test_exercises.py", *(f"--ignore={g}" for g in _GRADING),
-                  *_IGNORE],
+    "unit": ["tests", "course_lib", "-n", str(min(2, os.cpu_count() or 1)), *_IGNORE],
+    "grading": ["solutions", *_GRADING, *_NBVAL, *_IGNORE],
+    "notebooks": ["tests", "tutorials", *_NBVAL, *(f"--ignore={g}" for g in _GRADING), *_IGNORE],
 }
+
+
+def stream_of(path: str, markers) -> str:
+    """The stream of :data:`STREAMS` that runs an item of ``path`` carrying ``markers``.
+
+    ``path`` is the item's file relative to this folder (``tests/test_eom.py``,
+    ``solutions/03_four_bar.ipynb``), ``markers`` the names of its tier markers (root
+    conftest.py). Without a kernel or browser an item is a unit test; a kernel item runs beside
+    the solutions when it is a solution cell or in a grading file, else with the tutorials.
+    """
+    from fnmatch import fnmatch
+
+    parts = path.replace("\\", "/").split("/")
+    if not {"kernel", "browser"} & set(markers):
+        return "unit"
+    if parts[0] == "solutions" or (parts[0] == "tests" and len(parts) == 2 and any(
+            fnmatch(parts[1], pattern) for pattern in _GRADING_FILES)):
+        return "grading"
+    return "notebooks"
 
 
 def _run(cmd, **kw):
@@ -132,7 +152,8 @@ def run_streams(env) -> int:
     logs.mkdir(exist_ok=True)
     running, results, start = {}, {}, time.monotonic()
     for name, selection in STREAMS.items():
-        cmd = [str(PY), "-m", "pytest", *selection, "-p", "no:cacheprovider"]
+        cmd = [str(PY), "-m", "pytest", *selection, "--course-stream", name,
+               "-p", "no:cacheprovider"]
         print(f"+ [{name}] {' '.join(cmd[1:])}  > .test-logs/{name}.log", flush=True)
         fh = open(logs / f"{name}.log", "w", encoding="utf-8")
         running[name] = (subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=fh,

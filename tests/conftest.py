@@ -2,9 +2,11 @@
 
 The model catalogue
 -------------------
-:data:`CATALOGUE` is the one list of catalogue models the model-generic tests run over: an id,
-the builder with its options, and tags saying what the model is. A new model is added here once
-and every test that takes the ``catalogue_model`` fixture runs on it. Use::
+The model-generic tests run over the library's registry,
+:data:`course_lib.models.catalogue.CATALOGUE` (an id, the builder with its options, and tags
+saying what the model is; tests/test_catalogue.py checks every tag against the model). A new
+model is added there once and every test that takes the ``catalogue_model`` fixture runs on it,
+every family included (pendulums, Furuta, four-bar, platforms, vehicle). Use::
 
     def test_something(catalogue_model):                 # every entry
         ...
@@ -19,9 +21,8 @@ and every test that takes the ``catalogue_model`` fixture runs on it. Use::
 Models are built once per test session (their ``eom`` is cached on them): do not modify them;
 build your own with ``catalogue.build(key)`` if a test must.
 
-Tags: ``planar`` (points in a plane, drawable), ``spatial``, ``conservative`` (neither friction
-nor a motor whose back-emf damps: ``Q = 0``), ``actuated`` (has inputs), ``friction``,
-``chain`` (open serial chain); the closed-loop models add ``closed-loop``.
+Tags: see :mod:`course_lib.models.catalogue` (``planar``, ``spatial``, ``chain``,
+``closed-loop``, ``parallel``, ``vehicle``, ``actuated``, ``friction``, ``conservative``).
 
 The solutions, executed once
 ----------------------------
@@ -39,63 +40,19 @@ import json
 import os
 import shutil
 import tempfile
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import pytest
 
-import course_lib as cl
-from course_lib.models.furuta import furuta_pendulum
+from course_lib.models import catalogue as catalogue_registry
+from course_lib.models.catalogue import CATALOGUE
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@dataclass(frozen=True)
-class Entry:
-    """One model of the catalogue: how to build it and what it is."""
-
-    builder: Callable
-    options: dict = field(default_factory=dict)
-    tags: frozenset = frozenset()
-
-    def build(self):
-        return self.builder(**self.options)
-
-
-def _entry(builder, tags, **options):
-    return Entry(builder, options, frozenset(tags.split()))
-
-
-#: id -> Entry: every catalogue model the model-generic tests run over.
-CATALOGUE = {
-    "single": _entry(cl.single_pendulum, "planar chain conservative"),
-    "single-friction-torque": _entry(cl.single_pendulum, "planar chain friction actuated",
-                                     friction=True, torque=True),
-    "double-relative": _entry(cl.double_pendulum, "planar chain conservative"),
-    "double-absolute-friction-torque": _entry(cl.double_pendulum,
-                                              "planar chain friction actuated",
-                                              angles="absolute", friction=True, torque=True),
-    "chain3-relative-friction": _entry(cl.pendulum_chain, "planar chain friction",
-                                       n=3, friction=True),
-    "chain3-absolute-torque": _entry(cl.pendulum_chain, "planar chain conservative actuated",
-                                     n=3, angles="absolute", torque=True),
-    "furuta-motor": _entry(furuta_pendulum, "spatial chain friction actuated"),
-    "furuta-motor-gear": _entry(furuta_pendulum, "spatial chain friction actuated", gear=True),
-    "furuta-torque-frictionless": _entry(furuta_pendulum, "spatial chain conservative actuated",
-                                         actuator="torque", friction=False),
-    "furuta-free": _entry(furuta_pendulum, "spatial chain conservative",
-                          actuator=None, friction=False),
-}
-
-
 def catalogue_ids(*tags) -> list[str]:
-    """The ids of the entries that carry every one of ``tags``."""
-    unknown = set(tags) - set().union(*(e.tags for e in CATALOGUE.values()))
-    if unknown:
-        raise ValueError(f"no catalogue entry is tagged {sorted(unknown)}; the tags are "
-                         f"{sorted(set().union(*(e.tags for e in CATALOGUE.values())))}.")
-    return [k for k, e in CATALOGUE.items() if set(tags) <= e.tags]
+    """The ids of the entries that carry every one of ``tags`` (the library's registry)."""
+    return catalogue_registry.ids(*tags)
 
 
 class Catalogue:
@@ -130,6 +87,18 @@ def pytest_generate_tests(metafunc):
         marker = metafunc.definition.get_closest_marker("catalogue")
         ids = catalogue_ids(*(marker.args if marker else ()))
         metafunc.parametrize("catalogue_key", ids, scope="session")
+
+
+@pytest.fixture(scope="session")
+def pin():
+    """Pinocchio, the independent rigid-body code the models are cross-checked against.
+
+    A test extra (``pip install pin``); without it only the tests that take this fixture skip,
+    with the reason, not their whole modules.
+    """
+    return pytest.importorskip("pinocchio", reason="Pinocchio is not installed (pip install pin, "
+                                                   "a test extra): the cross-check against an "
+                                                   "independent rigid-body code is skipped")
 
 
 @pytest.fixture(scope="session")
@@ -248,7 +217,7 @@ def assignment_cache(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def solution_assignment(course_copy, assignment_cache):
     """``get(stem) -> Assignment`` built by the grader from ``solutions/<stem>.ipynb`` (cached)."""
-    grading = pytest.importorskip("course_lib.grading")
+    from course_lib import grading
     cache = {}
 
     def get(stem):

@@ -677,8 +677,8 @@ def test_result_rendering_and_hidden_note():
 # --- the Furuta pendulum: spatial, full inertia tensors, a DC motor -------------------------
 @functools.lru_cache(maxsize=None)
 def furuta():
-    mod = pytest.importorskip("course_lib.models.furuta")
-    mdl = mod.furuta_pendulum()
+    from course_lib.models.furuta import furuta_pendulum
+    mdl = furuta_pendulum()
     eom = mdl.eom
     M = cl.to_plain(eom.mass_matrix)
     F = cl.to_plain(eom.forcing)

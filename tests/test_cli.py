@@ -64,7 +64,7 @@ def test_grade_is_loaded_only_when_asked(monkeypatch):
 
 
 def test_grade_delegates_to_the_grading_cli(monkeypatch):
-    grading_cli = pytest.importorskip("course_lib.grading.cli")
+    from course_lib.grading import cli as grading_cli
     seen = {}
     monkeypatch.setattr(grading_cli, "run", lambda args: seen.setdefault("args", args) and 0 or 0)
     parser = cli.build_parser(["grade", "--help"])

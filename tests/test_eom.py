@@ -1,6 +1,6 @@
 """The EOM object (course_lib.eom): its physical split, identities, Lagrange's route, bad input.
 
-Parametrized over the catalogue (pendulum family and Furuta pendulum), every identity that the
+Parametrized over the catalogue's open chains (pendulum family and Furuta pendulum), every identity that the
 split ``M q'' + C q' + G = B r + Q`` must satisfy is checked against the mechanics, not against
 the code's own definitions:
 
@@ -28,34 +28,24 @@ from sympy.physics.mechanics import dynamicsymbols
 import course_lib as cl
 from helpers import numeric, random_inertia, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.eom import EOM, EOMError, lagrange
-from course_lib.models.furuta import furuta_pendulum
+from course_lib.models.catalogue import CATALOGUE
+from course_lib.models.catalogue import ids as catalogue_ids
 
 t = dynamicsymbols._t
 RTOL = 1e-12
 N_STATES = 20
 
-MODELS = {
-    "single": (cl.single_pendulum, {}),
-    "single-friction-torque": (cl.single_pendulum, dict(friction=True, torque=True)),
-    "double-relative": (cl.double_pendulum, {}),
-    "double-absolute-friction-torque": (cl.double_pendulum,
-                                        dict(angles="absolute", friction=True, torque=True)),
-    "chain3-relative-friction": (cl.pendulum_chain, dict(n=3, friction=True)),
-    "chain3-absolute-torque": (cl.pendulum_chain, dict(n=3, angles="absolute", torque=True)),
-    "furuta-motor": (furuta_pendulum, {}),
-    "furuta-motor-gear": (furuta_pendulum, dict(gear=True)),
-    "furuta-torque-frictionless": (furuta_pendulum, dict(actuator="torque", friction=False)),
-    "furuta-free": (furuta_pendulum, dict(actuator=None, friction=False)),
-}
+# The registry's open chains (course_lib.models.catalogue): the split M q'' + C q' + G = B r + Q
+# with Christoffel C is defined for unconstrained Lagrangian coordinates; the closed loops
+# (reduced form, C refused) and the vehicle (quasi-coordinates) have their own tests.
+MODELS = catalogue_ids("chain")
 # models with neither friction nor a motor (whose back-emf damps): Q must vanish
-CONSERVATIVE = {"single", "double-relative", "chain3-absolute-torque", "furuta-torque-frictionless",
-                "furuta-free"}
+CONSERVATIVE = set(catalogue_ids("chain", "conservative"))
 
 
 @functools.cache
 def model_of(key):
-    builder, options = MODELS[key]
-    model = builder(**options)
+    model = CATALOGUE[key].build()
     _ = model.eom.mass_matrix  # form the equations once per module
     return model
 

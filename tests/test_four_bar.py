@@ -26,7 +26,6 @@ from course_lib import four_bar_dynamics as fbd
 from course_lib.kinematics import four_bar as kin
 from helpers import trig_identity_zero  # tests/ is on sys.path
 
-pin = pytest.importorskip("pinocchio")
 
 GRAVITY = 9.81
 
@@ -158,7 +157,7 @@ def test_bad_options_are_refused():
         fbd.FourBarDynamics(model(), stabilization="none")
 
 
-def _pinocchio_open_tree(v):
+def _pinocchio_open_tree(pin, v):
     """The four-bar with its loop cut at B in Pinocchio: crank and coupler in series from O
     (joint angles theta1 and theta2 - theta1), the rocker on its own joint at O4."""
     pm = pin.Model()
@@ -173,14 +172,14 @@ def _pinocchio_open_tree(v):
     return pm
 
 
-def test_open_tree_agrees_with_pinocchio():
+def test_open_tree_agrees_with_pinocchio(pin):
     dyn = dynamics()
     D = np.array([[1.0, 0, 0], [-1, 1, 0], [0, 0, 1]])     # joint angles from absolute angles
     rng = np.random.default_rng(21)
     for _ in range(10):
         p = random_parameters(dyn, rng)
         v = dict(zip(dyn.parameter_names, p, strict=True))
-        pm = _pinocchio_open_tree(v)
+        pm = _pinocchio_open_tree(pin, v)
         data = pm.createData()
         x = np.concatenate([rng.uniform(-np.pi, np.pi, 3), rng.uniform(-5, 5, 3)])  # any state
         tau = rng.uniform(-1, 1)

@@ -25,7 +25,6 @@ from sympy.physics.mechanics import dynamicsymbols
 from helpers import numeric, random_inertia, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.models.furuta import ACTUATORS, furuta_pendulum
 
-pin = pytest.importorskip("pinocchio")
 
 t = dynamicsymbols._t
 RTOL = 1e-12
@@ -177,7 +176,7 @@ def test_forcing_and_energies_equal_the_hand_derivation(key):
 
 
 # --- Pinocchio ----------------------------------------------------------------------------------
-def pinocchio_furuta(values, *, motor, gear):
+def pinocchio_furuta(pin, values, *, motor, gear):
     """The two-link spatial mechanism in Pinocchio from the same parameter values."""
     pm = pin.Model()
     pm.gravity.linear = np.array([0.0, 0.0, -values["g"]])
@@ -212,7 +211,7 @@ def applied_torques(key, values, qd, r):
 
 
 @pytest.mark.parametrize("key", VARIANTS)
-def test_furuta_agrees_with_pinocchio(key):
+def test_furuta_agrees_with_pinocchio(key, pin):
     model = model_of(key)
     eom = model.eom
     M_f = numeric(eom.mass_matrix, model, matrix=True)
@@ -220,7 +219,7 @@ def test_furuta_agrees_with_pinocchio(key):
     F_f = numeric(eom.forcing, model)
     motor = VARIANTS[key].get("actuator", "motor") == "motor"
     for q, qd, _, r, p, values in random_states(model, 3):
-        pm = pinocchio_furuta(values, motor=motor, gear="n_g" in values)
+        pm = pinocchio_furuta(pin, values, motor=motor, gear="n_g" in values)
         data = pm.createData()
         Mp = pin.crba(pm, data, q)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T

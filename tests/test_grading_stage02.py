@@ -7,7 +7,7 @@ import nbformat
 import pytest
 
 import course_lib
-from course_lib.grading import AssignmentError, KernelFactory, Limits, grade_batch
+from course_lib.grading import KernelFactory, Limits, grade_batch
 from course_lib.grading import load_assignment
 
 ROOT = Path(course_lib.__file__).resolve().parents[1]
@@ -46,18 +46,13 @@ def _with_mass_matrix(source):
 
 @pytest.fixture(scope="module")
 def graded(tmp_path_factory, assignment_cache):
-    if not SOLUTION.exists() or not EXERCISE.exists():
-        pytest.skip("the stage-02 notebooks are not there")
+    assert SOLUTION.exists() and EXERCISE.exists(), "the stage-02 notebooks are not there"
     root = tmp_path_factory.mktemp("stage02")
     factory = KernelFactory(LIMITS, protected=[root, SOLUTION.parent])
     try:
-        try:
-            # the session's cache (tests/conftest.py): the solution is executed for it once
-            assignment = load_assignment(SOLUTION, cache_dir=assignment_cache, factory=factory)
-        except AssignmentError as exc:
-            if "has no attribute" in str(exc):
-                pytest.skip(f"the solution does not run yet: {exc}")
-            raise
+        # the session's cache (tests/conftest.py): the solution is executed for it once; a
+        # solution that does not run fails here (AssignmentError says why), never skips
+        assignment = load_assignment(SOLUTION, cache_dir=assignment_cache, factory=factory)
         subs = root / "subs"
         subs.mkdir()
         nb = nbformat.read(SOLUTION, as_version=4)
@@ -104,8 +99,8 @@ def test_the_exercise_is_unanswered_everywhere(graded):
 
 def test_the_inertia_mistake_is_diagnosed(graded):
     _, recs, out = graded
-    if "omega2" not in recs:
-        pytest.skip("the solution no longer writes omega2 = theta1' + theta2'; update this test")
+    assert "omega2" in recs, ("the solution no longer writes omega2 = theta1' + theta2', "
+                              "where this test makes its mistake: update the test")
     rec = recs["omega2"]
     by_id = {q["id"]: q for q in rec["questions"]}
     assert by_id["T"]["status"] == "fail" and by_id["M"]["status"] == "fail"

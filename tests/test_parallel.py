@@ -314,10 +314,9 @@ def pinocchio_tree(pin, name, v):
 
 
 @pytest.mark.parametrize("name", ["3-RRR", "3-PRR"])
-def test_cut_open_tree_agrees_with_pinocchio(name):
+def test_cut_open_tree_agrees_with_pinocchio(name, pin):
     """The augmented form (constraints cut) is the open tree's: M = D^T M_pin D and
     forcing = D^T (tau - nle), D mapping our absolute angles to Pinocchio's joint angles."""
-    pin = pytest.importorskip("pinocchio")   # only this test needs it
     m = model(name, True)
     aug = m.eom.augmented
     q = list(m.q)

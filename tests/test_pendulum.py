@@ -28,7 +28,6 @@ import course_lib as cl
 from helpers import numeric, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
 from course_lib.models import UnknownParameterError
 
-pin = pytest.importorskip("pinocchio")
 
 t = dynamicsymbols._t
 N_STATES = 25
@@ -172,7 +171,7 @@ def test_friction_and_actuation_split_equal_the_hand_derivation(case):
 
 
 # --- Pinocchio, n-link chain --------------------------------------------------------------------
-def pinocchio_chain(values, n):
+def pinocchio_chain(pin, values, n):
     """The chain in Pinocchio: revolute-z joints, links hanging along -y, COM at (0, -a_i, 0)."""
     model = pin.Model()
     model.gravity.linear = np.array([0.0, -values["g"], 0.0])
@@ -195,7 +194,7 @@ CHAIN_CASES = [(n, angles) for n in (2, 3, 4) for angles in ("relative", "absolu
 
 
 @pytest.mark.parametrize("n, angles", CHAIN_CASES, ids=[f"{n}-{a}" for n, a in CHAIN_CASES])
-def test_chain_agrees_with_pinocchio(n, angles):
+def test_chain_agrees_with_pinocchio(n, angles, pin):
     model = build("pendulum_chain", n=n, angles=angles, friction=True, torque=True)
     eom = model.eom
     M_f = numeric(eom.mass_matrix, model, matrix=True)
@@ -203,7 +202,7 @@ def test_chain_agrees_with_pinocchio(n, angles):
     F_f = numeric(eom.forcing, model)
     D = np.eye(n) if angles == "relative" else relative_from_absolute(n)
     for q, qd, _, r, p, values in random_states(model, np.random.default_rng(n), count=20):
-        pm = pinocchio_chain(values, n)
+        pm = pinocchio_chain(pin, values, n)
         data = pm.createData()
         qj, vj = D @ q, D @ qd          # Pinocchio's joint angles and rates
         Mj = pin.crba(pm, data, qj)

@@ -524,7 +524,6 @@ def test_a_model_goes_through_its_augmented_form_without_the_reduction():
 
 
 def test_the_compiled_saddle_point_solve_equals_the_python_one():
-    pytest.importorskip("ctypes")
     from course_lib.codegen.compiled import compiler_available
     if not compiler_available():
         pytest.skip("no C compiler")

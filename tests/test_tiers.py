@@ -1,9 +1,12 @@
-"""The test tiers: what ``tasks.py test --quick`` selects, collected as pytest itself sees it.
+"""The test tiers and the streams of the full run, checked without collecting the whole suite.
 
-The markers are applied by the root conftest.py; here the selections are listed by a separate
-pytest process (``--collect-only``, nothing executed) over the full suite's arguments, and the
-node ids are checked: the quick tier holds no notebook, kernel or browser test, and every one of
-those is in its tier. (Marked slow itself: each collection of the notebooks takes seconds.)
+The markers are applied by the root conftest.py (``tier``); ``tasks.py test`` runs the items in
+three streams side by side, and which stream runs an item is one function,
+``tasks.stream_of(path, markers)``, applied to each stream's collection (``--course-stream``):
+an item runs in exactly one stream by construction. What is left to check, cheaply: that the
+function sends each kind of item where its tier and its readers need it, that each stream's
+paths cover every file the function gives it (else an item would be collected by no stream),
+and -- in a small pytest run of its own on files made here -- that the option really deselects.
 """
 import os
 import subprocess
@@ -17,38 +20,122 @@ sys.path.insert(0, str(ROOT))
 import tasks  # noqa: E402
 
 
-def collected(*marker_args):
-    cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
-           *tasks.PYTEST_ARGS, *marker_args]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-    return [ln for ln in done.stdout.splitlines() if "::" in ln]
+def _root_conftest():
+    """The root conftest.py (the tiers), by path: ``import conftest`` finds tests/conftest.py."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("course_root_conftest", ROOT / "conftest.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
-@pytest.fixture(scope="module")
-def everything():
-    return collected()
+root_conftest = _root_conftest()
+
+SUBPROCESS_TIMEOUT = 300       # a small pytest run of a few files: seconds, also when loaded
 
 
-@pytest.fixture(scope="module")
-def quick():
-    return collected("-m", tasks.QUICK_MARKERS)
+def _item(path, fixtures=(), nbval=False):
+    """A stand-in for a collected item: what ``tier`` and ``stream_of`` read of it."""
+    cls = type("IPyNbCell" if nbval else "Function", (), {})
+    item = cls()
+    item.path = ROOT / path
+    item.fixturenames = list(fixtures)
+    return item
 
 
-def test_quick_tier_has_no_notebook_kernel_or_browser_test(quick):
-    assert quick, "the quick tier selects nothing"
-    bad = [n for n in quick if n.startswith(("tutorials/", "solutions/", "tests/test_browser.py",
-                                             "tests/test_grading.py", "tests/test_benchmarks.py"))
-           or "test_unanswered_exercise" in n or "scores_full_marks" in n]
-    assert not bad, f"the quick tier would run: {bad[:5]}"
-    assert any(n.startswith("course_lib/") for n in quick), "doctests belong to the quick tier"
-    assert any("test_committed_exercises_equal_the_generated_ones" in n for n in quick), \
-        "a test that only reads notebooks is quick"
+def _stream(path, **kw):
+    return tasks.stream_of(path, root_conftest.tier(_item(path, **kw)))
 
 
-def test_quick_arguments_run_in_parallel_without_notebooks():
+@pytest.mark.parametrize("path, kw, stream, markers", [
+    ("tests/test_eom.py", {}, "unit", set()),
+    ("course_lib/eom.py", {}, "unit", set()),                       # a doctest
+    ("tests/test_benchmarks.py", {}, "unit", {"slow"}),
+    ("tests/test_grading_wire.py", {}, "unit", set()),              # a pure grading file
+    ("tests/test_exercises.py", {}, "unit", set()),                 # reads notebooks only
+    ("tests/test_exercises.py", {"fixtures": ["solution_records"]}, "grading", {"kernel"}),
+    ("tests/test_grading.py", {}, "grading", {"kernel"}),
+    ("tests/test_grading_stage05.py", {}, "grading", {"kernel"}),
+    ("solutions/03_four_bar.ipynb", {"nbval": True}, "grading", {"kernel"}),
+    ("tutorials/03_four_bar.ipynb", {"nbval": True}, "notebooks", {"kernel"}),
+    ("tests/test_notebooks.py", {"fixtures": ["run_notebook"]}, "notebooks", {"kernel"}),
+    ("tests/test_browser.py", {}, "notebooks", {"browser"}),
+])
+def test_each_kind_of_item_has_its_tier_and_stream(path, kw, stream, markers):
+    assert root_conftest.tier(_item(path, **kw)) == markers
+    assert _stream(path, **kw) == stream
+
+
+def test_every_notebook_cell_runs_in_a_notebook_stream_never_in_the_unit_stream():
+    """The unit stream runs under pytest-xdist, where nbval cannot run."""
+    notebooks = sorted(ROOT.glob("tutorials/*.ipynb")) + sorted(ROOT.glob("solutions/*.ipynb"))
+    assert notebooks
+    for nb in notebooks:
+        rel = nb.relative_to(ROOT).as_posix()
+        assert _stream(rel, nbval=True) == ("grading" if rel.startswith("solutions/")
+                                            else "notebooks"), rel
+
+
+def _covers(selection, rel):
+    """Whether a stream's selection (paths, --ignore) collects the file ``rel``."""
+    paths = [a for a in selection if not a.startswith("-") and not a.isdigit()]
+    ignored = {a.split("=", 1)[1] for a in selection if a.startswith("--ignore=")}
+    return rel not in ignored and any(rel == p or rel.startswith(p.rstrip("/") + "/")
+                                      for p in paths)
+
+
+def test_each_stream_collects_every_file_that_stream_of_gives_it():
+    files = [p.relative_to(ROOT).as_posix() for pattern in
+             ("tests/test_*.py", "course_lib/**/*.py", "tutorials/*.ipynb", "solutions/*.ipynb")
+             for p in sorted(ROOT.glob(pattern))]
+    kinds = [{}, {"fixtures": ["solution_records"]}, {"fixtures": ["run_notebook"]}]
+    checked = 0
+    for rel in files:
+        # doctests (course_lib/) use no fixtures; test files may use any
+        for kw in ([{"nbval": True}] if rel.endswith(".ipynb") else
+                   [{}] if rel.startswith("course_lib/") else kinds):
+            stream = _stream(rel, **kw)
+            assert _covers(tasks.STREAMS[stream], rel), \
+                f"{rel} ({kw}) belongs to the {stream} stream, whose paths do not collect it"
+            checked += 1
+    assert checked > 200
+
+
+def test_the_quick_tier_is_the_unit_stream_without_the_slow_tests():
     assert "--nbval" not in tasks.QUICK_ARGS and "-n" in tasks.QUICK_ARGS
     assert tasks.QUICK_MARKERS == "not slow and not kernel and not browser"
+    assert [a for a in tasks.QUICK_ARGS if not a.startswith("-")][:2] == ["tests", "course_lib"]
+    assert "--nbval" not in tasks.STREAMS["unit"] and "-n" in tasks.STREAMS["unit"]
+
+
+def _pytest(tmp_path, *args):
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "conftest",
+           *args]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    try:
+        return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True,
+                              timeout=SUBPROCESS_TIMEOUT)
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"a pytest run of two small files took over {SUBPROCESS_TIMEOUT} s; the "
+                    f"machine is overloaded or pytest hangs: {exc.stdout!r:.2000}")
+
+
+@pytest.fixture
+def two_files(tmp_path):
+    (tmp_path / "test_plain.py").write_text("def test_plain():\n    pass\n", encoding="utf-8")
+    (tmp_path / "test_grading_fake.py").write_text("def test_graded():\n    pass\n",
+                                                   encoding="utf-8")
+    return tmp_path
+
+
+@pytest.mark.parametrize("stream, ran", [("unit", "test_plain"), ("grading", "test_graded")])
+def test_the_stream_option_deselects_the_other_streams_items(two_files, stream, ran):
+    done = _pytest(two_files, "--course-stream", stream, "-rA", "test_plain.py",
+                   "test_grading_fake.py")
+    assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+    passed = [ln for ln in done.stdout.splitlines() if "PASSED" in ln]
+    assert len(passed) == 1 and ran in passed[0], done.stdout[-2000:]
+    assert "1 deselected" in done.stdout
 
 
 def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
@@ -56,42 +143,10 @@ def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
         "def test_starts_a_kernel():\n"
         "    from jupyter_client import KernelManager\n"
         "    KernelManager(kernel_name='python3').start_kernel()\n", encoding="utf-8")
-    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "conftest",
-           "-m", tasks.QUICK_MARKERS, str(tmp_path / "test_sneaky.py")]
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    done = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    done = _pytest(tmp_path, "-m", tasks.QUICK_MARKERS, "test_sneaky.py")
     assert done.returncode == 1, done.stdout[-2000:]
     assert "not in the kernel tier" in done.stdout and "KERNEL_FILES" in done.stdout
 
 
-def test_the_streams_of_the_full_run_select_every_item_exactly_once(everything):
-    """`tasks.py test` runs STREAMS side by side: together they are PYTEST_ARGS, no item twice."""
-    def listed(selection):
-        selection = list(selection)
-        if "-n" in selection:            # xdist workers would each collect again: not needed
-            k = selection.index("-n")
-            del selection[k:k + 2]
-        cmd = [sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
-               *selection]
-        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
-        return [ln for ln in done.stdout.splitlines() if "::" in ln]
-
-    streams = {name: listed(sel) for name, sel in tasks.STREAMS.items()}
-    assert all(streams.values()), {n: len(v) for n, v in streams.items()}
-    joined = [n for items in streams.values() for n in items]
-    twice = sorted({n for n in joined if joined.count(n) > 1})
-    assert not twice, f"in two streams: {twice[:5]}"
-    assert sorted(joined) == sorted(everything), (
-        f"missing: {sorted(set(everything) - set(joined))[:5]}, "
-        f"extra: {sorted(set(joined) - set(everything))[:5]}")
-    # every notebook cell runs in one of the two notebook streams (never in the unit stream,
-    # which leaves the kernel tier out)
-    cells = [n for n in everything if n.startswith(("tutorials/", "solutions/"))]
-    assert {n.split("/")[0] for n in cells} == {"tutorials", "solutions"}
-    assert sorted(cells) == sorted(n for n in streams["grading"] + streams["notebooks"]
-                                   if n.startswith(("tutorials/", "solutions/")))
-    solutions = streams["grading"]
-    assert any(n.startswith("solutions/") for n in solutions)
-    assert any("test_solution_scores_full_marks" in n for n in solutions), \
-        "the readers of nbval's records run in the same process as the solutions"
+def test_stream_of_reads_windows_paths_too():
+    assert tasks.stream_of("solutions\\01_single_pendulum.ipynb", {"kernel"}) == "grading"

@@ -15,11 +15,11 @@ from course_lib.simulate import simulate  # noqa: E402
 
 @pytest.fixture
 def model(catalogue_model):
-    """Every drawable (planar) model of the catalogue (tests/conftest.py)."""
+    """Every drawable (planar) serial chain of the catalogue (course_lib.models.catalogue)."""
     return catalogue_model
 
 
-@pytest.mark.catalogue("planar")
+@pytest.mark.catalogue("planar", "chain")
 def test_drawing_puts_the_tip_at_the_sum_of_the_links(model):
     d = viz.drawing(model)
     assert d is viz.drawing(model), "compiled once per model"
@@ -47,7 +47,7 @@ def run(model, seconds=1.0, n=51):
     return simulate(model, x0, (0, seconds), t_eval=np.linspace(0, seconds, n))
 
 
-@pytest.mark.catalogue("planar")
+@pytest.mark.catalogue("planar", "chain")
 def test_animation_is_small_html_with_one_image_per_frame(model):
     html = viz.animate(model, [run(model), run(model)], labels=["a", "b"], frames=12).data
     assert html.count("data:image/png;base64") == 12

@@ -47,7 +47,7 @@ import sympy as sp
 from sympy.physics import mechanics as me
 
 from ..constrained import augmented_form
-from .base import Link, Model, Parameter, newtonian_system
+from .base import Coordinate, Link, Model, Parameter, newtonian_system
 
 __all__ = ["four_bar", "GRAVITY"]
 
@@ -229,6 +229,12 @@ def four_bar(*, gravity: str = "in-plane", friction: bool = False, torque: bool 
                  options=dict(gravity=gravity, friction=friction, torque=torque),
                  description="planar four-bar: crank, coupler and rocker on a fixed ground link, "
                              "one closed loop", links=tuple(links), gravity=g, derived=derived,
-                 topology=("closed_loop",))
+                 topology=("closed_loop",),
+                 coordinates=(
+                     Coordinate(q[0], "angle", description="crank (link 1) from the ground line"),
+                     Coordinate(q[1], "angle", description="coupler (link 2) from the ground "
+                                                           "line (dependent)"),
+                     Coordinate(q[2], "angle", description="rocker (link 3) from the ground "
+                                                           "line (dependent)")))
     built.append(model)
     return model

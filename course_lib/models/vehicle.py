@@ -81,7 +81,7 @@ from __future__ import annotations
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from .base import Model, Parameter, newtonian_system
+from .base import Coordinate, Model, Parameter, newtonian_system
 
 __all__ = ["vehicle", "vehicle_dae", "PAPER_STEERING", "TYRES", "WHEELS"]
 
@@ -299,6 +299,12 @@ def vehicle(*, tyres: str = "linear") -> Model:
     return Model(name=f"vehicle in a turn ({tyres} tyres)", system=v.system,
                  parameters=v.params, inputs=v.delta, builder=vehicle,
                  options=dict(tyres=tyres), gravity=v.P["g"], derived=derived, topology=("vehicle",),
+                 coordinates=(
+                     Coordinate(v.q[0], "length", description="lateral position, the integral of "
+                                                              "the lateral velocity v"),
+                     Coordinate(v.q[1], "angle", description="yaw angle psi of the unsprung mass"),
+                     Coordinate(v.q[2], "angle", description="roll angle phi of the sprung mass "
+                                                             "about the roll axis")),
                  description="sprung mass rolling about a roll axis on an unsprung mass, "
                              "constant forward speed, tyre lateral forces from slip angles")
 
