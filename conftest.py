@@ -96,6 +96,20 @@ def _refuse_kernels(config):
     config.stash[KERNEL_GUARD] = guard
 
 
+def pytest_report_header(config):
+    """Which BLAS kernel this run uses: a stored output that differs between kernels is a bug."""
+    try:
+        import numpy  # noqa: F401  (loads its BLAS)
+        from threadpoolctl import threadpool_info
+    except ImportError:
+        return "BLAS: threadpoolctl is not installed (a test extra), kernel unknown"
+    blas = [f"{i.get('internal_api')} {i.get('version')} kernel {i.get('architecture')}, "
+            f"{i.get('num_threads')} threads" for i in threadpool_info() if i.get("user_api") == "blas"]
+    import os
+    forced = {k: os.environ[k] for k in ("OPENBLAS_CORETYPE", "OPENBLAS_L2_SIZE") if k in os.environ}
+    return f"BLAS: {'; '.join(blas) or 'none loaded yet'}" + (f" (set: {forced})" if forced else "")
+
+
 def pytest_addoption(parser):
     parser.addoption("--course-stream", default=None, choices=sorted(tasks.STREAMS),
                      help="run only the items of this stream of `tasks.py test` "

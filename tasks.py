@@ -158,26 +158,51 @@ def run_streams(env) -> int:
         fh = open(logs / f"{name}.log", "w", encoding="utf-8")
         running[name] = (subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=fh,
                                           stderr=subprocess.STDOUT), fh)
-    last_beat = time.monotonic()
+    last_beat, cpu = time.monotonic(), {}
     while running:
         time.sleep(1.0)
-        for name in [n for n, (proc, _) in running.items() if proc.poll() is not None]:
-            proc, fh = running.pop(name)
+        for name in list(running):
+            proc, fh = running[name]
+            code = _reap(proc, cpu, name)
+            if code is None:
+                continue
+            running.pop(name)
             fh.close()
-            results[name] = (proc.returncode, time.monotonic() - start)
-            print(f"\n===== stream {name}: exit {proc.returncode} after "
-                  f"{results[name][1]:.0f} s =====", flush=True)
+            results[name] = (code, time.monotonic() - start)
+            print(f"\n===== stream {name}: exit {code} after {results[name][1]:.0f} s, "
+                  f"{cpu.get(name, float('nan')):.0f} CPU s =====", flush=True)
             print((logs / f"{name}.log").read_text(encoding="utf-8", errors="replace"), flush=True)
         if running and time.monotonic() - last_beat > 60:
             last_beat = time.monotonic()
             print(f"... {time.monotonic() - start:.0f} s, still running: "
                   f"{', '.join(running)}", flush=True)
-    print("\nstreams of the full run:", flush=True)
+    print("\nstreams of the full run (wall, CPU of the stream and everything it started):",
+          flush=True)
     for name, (code, took) in results.items():
         tail = [ln for ln in (logs / f"{name}.log").read_text(encoding="utf-8", errors="replace")
                 .splitlines() if ln.strip()][-1:]
-        print(f"  {name:10s} exit {code}  {took:6.0f} s  {tail[0] if tail else ''}", flush=True)
+        print(f"  {name:10s} exit {code}  {took:6.0f} s  {cpu.get(name, float('nan')):6.0f} CPU s"
+              f"  {tail[0] if tail else ''}", flush=True)
+    print(f"  {'total':10s}         {time.monotonic() - start:6.0f} s  "
+          f"{sum(cpu.values()):6.0f} CPU s", flush=True)
     return max((code for code, _ in results.values()), default=0)
+
+
+def _reap(proc, cpu, name):
+    """The exit code of ``proc`` if it ended (CPU seconds into ``cpu[name]``), else None.
+
+    ``os.wait4`` reports the CPU time of the process and of every descendant it waited for (the
+    xdist workers, the notebook kernels), which ``Popen.poll`` does not.
+    """
+    if not hasattr(os, "wait4"):
+        code = proc.poll()
+        return code
+    pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+    if pid == 0:
+        return None
+    cpu[name] = usage.ru_utime + usage.ru_stime
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode
 
 
 def lint(args) -> int:

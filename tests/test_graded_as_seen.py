@@ -25,6 +25,7 @@ import pytest
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 from course_lib.check import REGISTRY, clear
 from course_lib.eom import EOMError
 from course_lib.grading import _export
@@ -420,8 +421,9 @@ def stage02():
     return cases
 
 
-CORPUS = {"00": stage00(), "01": stage01(), "02": stage02()}
-ALL = [(stage, c) for stage, cases in CORPUS.items() for c in cases]
+# built when a test first reads them, not when pytest collects this module (tests/corpus.py)
+CORPUS = {"00": Lazy(stage00), "01": Lazy(stage01), "02": Lazy(stage02)}
+ALL = Lazy(lambda: [(stage, c) for stage, cases in CORPUS.items() for c in cases])
 
 
 # --- the two paths -----------------------------------------------------------------------------
@@ -488,8 +490,13 @@ def assert_graded_as_seen(case, seen, grade):
     assert "Please tell your instructor" not in seen.message
 
 
-@pytest.mark.parametrize("stage,case", ALL, ids=[f"{s}-{c.name}" for s, c in ALL])
-def test_grade_is_the_verdict_seen(stage, case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(ALL, lambda sc: grade_is_the_verdict_seen(*sc),
+                     name=lambda sc: f"{sc[0]}-{sc[1].name}") == len(ALL)
+
+
+def grade_is_the_verdict_seen(stage, case):
     seen, question = in_notebook(case, f"q{stage}")
     grade = graded(case, question)
     assert_graded_as_seen(case, seen, grade)

@@ -11,13 +11,14 @@ coupler), not taken from the library, except the numbers of the analyses.
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib import four_bar_dynamics as fbd
 from test_graded_as_seen import graded  # noqa: E402  (tests/ is on sys.path): the grader's path
@@ -67,9 +68,13 @@ def _hand():
                 tau=plain(rows[0].subs(tau, 0).subs(lam)))
 
 
-H = _hand()
-PHI, JAC, M_AUG, J_RED, TAU = H["phi"], H["J"], H["M"], H["J_red"], H["tau"]
-
+@functools.cache
+def derive():
+    """The hand derivation, once, when the corpus is first built (seconds of SymPy: not at import)."""
+    global H, PHI, JAC, M_AUG, J_RED, TAU, HOLD, HOLD_CROSSED
+    H = _hand()
+    PHI, JAC, M_AUG, J_RED, TAU = H["phi"], H["J"], H["M"], H["J_red"], H["tau"]
+    
 
 def numbers():
     m = model()
@@ -78,7 +83,6 @@ def numbers():
     return hold, other
 
 
-HOLD, HOLD_CROSSED = numbers()
 HOLD_OPTS = {"name": "holding_torque", "theta1": 1.0, "branch": "open"}
 
 
@@ -96,7 +100,9 @@ def dyn(expr):
     return cl.to_dynamic(expr, NAMES + ["tau"])
 
 
-CORPUS = [
+def corpus():
+    derive()
+    return [
     # loop closure
     Case("phi plain", "loop_closure", PHI, "pass", "correct."),
     Case("phi functions of t", "loop_closure", [dyn(x) for x in PHI], "pass"),
@@ -192,14 +198,21 @@ def in_notebook(case, qid):
     return gas.check_in_notebook(case, qid, model())
 
 
+CORPUS = Lazy(corpus)     # built when first read, not at collection (tests/corpus.py)
+
+
 def test_corpus_is_large_enough():
     assert len(CORPUS) >= 30
     assert sum(c.status != "pass" for c in CORPUS) >= 15
     assert len({c.name for c in CORPUS}) == len(CORPUS)
 
 
-@pytest.mark.parametrize("case", CORPUS, ids=[c.name for c in CORPUS])
-def test_grade_is_the_verdict_seen(case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(CORPUS, grade_is_the_verdict_seen) == len(CORPUS)
+
+
+def grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q03")
     grade = graded(case, question)
     gas.assert_graded_as_seen(case, seen, grade)

@@ -18,10 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
@@ -160,7 +160,7 @@ def corpus():
     return cases
 
 
-CASES = corpus()
+CASES = Lazy(corpus)      # built when first read, not at collection (tests/corpus.py)
 
 
 def in_notebook(case, qid):
@@ -176,8 +176,12 @@ def test_corpus_is_large_enough():
     assert len({c.name for c in CASES}) == len(CASES)
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
-def test_grade_is_the_verdict_seen(case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(CASES, grade_is_the_verdict_seen) == len(CASES)
+
+
+def grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q04")
     grade = graded(case, question)
     gas.assert_graded_as_seen(case, seen, grade)

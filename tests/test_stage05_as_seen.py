@@ -10,11 +10,13 @@ wrong answer is asserted.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-import pytest
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas
 from test_graded_as_seen import Case
 
@@ -58,11 +60,6 @@ def swap(M, *pairs):
     return M.xreplace(subs)
 
 
-T, V = energies()
-M = mass_matrix(T)
-T_planar, _ = energies(planar=True)
-
-
 def linear_ab(M, V, theta2_eq, gravity=1):
     """A, B at rest: M0 q'' = -d2V/dq2 q - D q' + b V_m (the velocity terms are of second order);
     D: the friction and the back-emf (k_t k_m / R_m) at the motor axis, b: k_t / R_m."""
@@ -79,9 +76,16 @@ def linear_ab(M, V, theta2_eq, gravity=1):
     return A, B
 
 
-A_up, B_up = linear_ab(M, V, sp.pi)
-A_down, B_down = linear_ab(M, V, 0)
-A_gminus, _ = linear_ab(M, V, sp.pi, gravity=-1)
+@functools.cache
+def derive():
+    """The hand derivation, once, when the corpus is first built (seconds of SymPy: not at import)."""
+    global T, V, M, T_planar, A_up, B_up, A_down, B_down, A_gminus
+    T, V = energies()
+    M = mass_matrix(T)
+    T_planar, _ = energies(planar=True)
+    A_up, B_up = linear_ab(M, V, sp.pi)
+    A_down, B_down = linear_ab(M, V, 0)
+    A_gminus, _ = linear_ab(M, V, sp.pi, gravity=-1)
 
 
 def numeric(X, key="furuta", **changes):
@@ -102,6 +106,7 @@ EQ = "the linearization is about theta1 = 0, theta2 = 0 instead of theta1 = 0, t
 
 
 def stage05():
+    derive()
     lam_up = poles(A_up)
     return [
         # question T
@@ -197,7 +202,7 @@ def stage05():
     ]
 
 
-CORPUS = stage05()
+CORPUS = Lazy(stage05)    # built when first read, not at collection (tests/corpus.py)
 
 
 def test_corpus_is_large_enough():
@@ -206,8 +211,12 @@ def test_corpus_is_large_enough():
     assert len({c.name for c in CORPUS}) == len(CORPUS)
 
 
-@pytest.mark.parametrize("case", CORPUS, ids=[c.name for c in CORPUS])
-def test_grade_is_the_verdict_seen(case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(CORPUS, grade_is_the_verdict_seen) == len(CORPUS)
+
+
+def grade_is_the_verdict_seen(case):
     seen, question = gas.in_notebook(case, "q05")
     grade = gas.graded(case, question)
     assert seen.status == case.status, (seen.message, seen.diagnosis)

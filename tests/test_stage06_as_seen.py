@@ -16,11 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pytest
 import scipy.linalg as sla
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib import control as C
 from test_graded_as_seen import graded          # the grader's path, shared with stages 00-02
@@ -155,7 +155,7 @@ def quantity_cases():
     ]
 
 
-CASES = gain_cases() + quantity_cases()
+CASES = Lazy(lambda: gain_cases() + quantity_cases())   # built when first read (tests/corpus.py)
 
 
 def in_notebook(case, qid):
@@ -171,8 +171,12 @@ def test_corpus_is_large_enough():
     assert len({c.name for c in CASES}) == len(CASES)
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
-def test_grade_is_the_verdict_seen(case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(CASES, grade_is_the_verdict_seen) == len(CASES)
+
+
+def grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q06")
     grade = graded(case, question)
     gas.assert_graded_as_seen(case, seen, grade)

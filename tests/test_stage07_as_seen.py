@@ -13,11 +13,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import functools
+
 import numpy as np
-import pytest
 import sympy as sp
 
 import course_lib as cl
+from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 
 MODELS = {"double": cl.double_pendulum(), "vehicle": cl.vehicle()}
@@ -52,18 +54,29 @@ r_A, r_G1 = L1 * down(th1), a1 * down(th1)
 r_G2 = r_A + a2 * down(th1 + th2)
 R, P = sp.Matrix([Rx, Ry]), sp.Matrix([Px, Py])
 W = lambda m: sp.Matrix([0, -m * g])
-# Newton of each link, solved: P = m2 (a_G2 - g), R = m1 (a_G1 - g) + P
-P_sol = m2 * r_G2.diff(t, 2) - W(m2)
-R_sol = m1 * r_G1.diff(t, 2) - W(m1) + P_sol
-forces = {Rx: R_sol[0], Ry: R_sol[1], Px: P_sol[0], Py: P_sol[1]}
-euler = [I1 * th1.diff(t, 2) - cross(-r_G1, R) - cross(r_A - r_G1, -P),
-         I2 * (th1 + th2).diff(t, 2) - cross(r_A - r_G2, P)]
-reduced = [sp.expand(e.subs(forces)) for e in euler]
 acc = [th1.diff(t, 2), th2.diff(t, 2)]
-M_red = sp.Matrix(reduced).jacobian(acc)
-F_red = -(sp.Matrix(reduced) - M_red * sp.Matrix(acc)).expand()
-qdd = M_red.LUsolve(F_red)
-explicit = [acc[i] - qdd[i] for i in range(2)]
+
+
+@functools.cache
+def derive():
+    """The elimination by hand, once, when the corpus is first built (not at import)."""
+    global P_sol, R_sol, forces, euler, reduced, M_red, F_red, qdd, explicit, qdd_compact
+    # Newton of each link, solved: P = m2 (a_G2 - g), R = m1 (a_G1 - g) + P
+    P_sol = m2 * r_G2.diff(t, 2) - W(m2)
+    R_sol = m1 * r_G1.diff(t, 2) - W(m1) + P_sol
+    forces = {Rx: R_sol[0], Ry: R_sol[1], Px: P_sol[0], Py: P_sol[1]}
+    euler = [I1 * th1.diff(t, 2) - cross(-r_G1, R) - cross(r_A - r_G1, -P),
+             I2 * (th1 + th2).diff(t, 2) - cross(r_A - r_G2, P)]
+    reduced = [sp.expand(e.subs(forces)) for e in euler]
+    M_red = sp.Matrix(reduced).jacobian(acc)
+    F_red = -(sp.Matrix(reduced) - M_red * sp.Matrix(acc)).expand()
+    qdd = M_red.LUsolve(F_red)
+    explicit = [acc[i] - qdd[i] for i in range(2)]
+    # a compact equivalent of qdd (what simplify gives, without its tens of seconds): M and F
+    # simplified entry by entry, then solved by the adjugate
+    M_s, F_s = M_red.applyfunc(sp.trigsimp), F_red.applyfunc(sp.trigsimp)
+    qdd_compact = M_s.adjugate() * F_s / sp.factor_terms(M_s.det())
+
 
 D = MODELS["vehicle"].defaults()
 K = D["K_phi_f"] + D["K_phi_r"]
@@ -84,6 +97,7 @@ def plain(e):
 
 
 def cases():
+    derive()
     out = []
     for name, expr in (("R_x", R_sol[0]), ("R_y", R_sol[1])):
         o = dict(name=name)
@@ -128,7 +142,7 @@ def cases():
         Case("explicit, Eq forms", "equations", "double",
              [sp.Eq(acc[i], qdd[i]) for i in range(2)], "pass"),
         Case("explicit, simplified", "equations", "double",
-             [acc[i] - sp.simplify(qdd[i]) for i in range(2)], "pass"),
+             [acc[i] - qdd_compact[i] for i in range(2)], "pass"),
         Case("explicit, M and F swapped into F/M entrywise", "equations", "double",
              [acc[i] - F_red[i] / M_red[i, i] for i in range(2)], "fail",
              "equation 0 and equation 1 are not satisfied"),
@@ -164,7 +178,7 @@ def cases():
     return out
 
 
-CASES = cases()
+CASES = Lazy(cases)       # built when first read, not at collection (tests/corpus.py)
 
 
 def test_corpus_is_large_enough():
@@ -173,8 +187,12 @@ def test_corpus_is_large_enough():
     assert len({c.name for c in CASES}) == len(CASES)
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
-def test_grade_is_the_verdict_seen(case):
+def test_grade_is_the_verdict_seen():
+    """Every answer of the corpus, through both paths (a failure names each failing answer)."""
+    assert each_case(CASES, grade_is_the_verdict_seen) == len(CASES)
+
+
+def grade_is_the_verdict_seen(case):
     seen, question = in_notebook(case, "q07")
     grade = graded(case, question)
     gas.assert_graded_as_seen(case, seen, grade)
