@@ -8,10 +8,12 @@ imports it only to check strings of format "iri" / "iri-reference", which no not
 uses; marking the module absent (a ``None`` entry in ``sys.modules``, the documented way to make
 an import fail) makes jsonschema leave out that one checker, nothing else.
 
-Only the course's own command-line processes do this -- the pytest plugin (``-p
-course_lib._fastimport`` in pyproject.toml's addopts, loaded before nbval imports nbformat) and
-:func:`course_lib.cli.main` -- never a student's kernel or an importer of course_lib. Written by
-hand because no setting of jsonschema or pip leaves an installed extra unimported.
+Only the course's own tool processes do this -- the pytest plugin (``-p
+course_lib._fastimport`` in pyproject.toml's addopts, loaded before nbval imports nbformat),
+:func:`course_lib.cli.main` and the instructor's side (importing :mod:`course_lib.grading`,
+whose spawned pool workers would pay it each) -- never ``import course_lib`` in a student's
+kernel; and nothing changes in a process that has imported jsonschema already. Written by hand
+because no setting of jsonschema or pip leaves an installed extra unimported.
 """
 from __future__ import annotations
 

@@ -166,6 +166,8 @@ def build_parser(argv=None) -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``course`` command; returns the exit status."""
+    from ._fastimport import skip_iri_format_checker
+    skip_iri_format_checker()          # 7.6 s less before nbformat loads (see that module)
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv)
     args = parser.parse_args(argv)

@@ -74,6 +74,7 @@ def derive():
     global H, PHI, JAC, M_AUG, J_RED, TAU, HOLD, HOLD_CROSSED
     H = _hand()
     PHI, JAC, M_AUG, J_RED, TAU = H["phi"], H["J"], H["M"], H["J_red"], H["tau"]
+    HOLD, HOLD_CROSSED = numbers()
     
 
 def numbers():

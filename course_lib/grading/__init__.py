@@ -46,6 +46,9 @@ limits only, and a batch grades one submission at a time unless the instructor a
 (``--unsandboxed-parallel``); grades stay correct either way, since reference answers are
 computed in the grader.
 """
+from .._fastimport import skip_iri_format_checker
+
+skip_iri_format_checker()   # before nbformat: 7.6 s less per grading process (course_lib._fastimport)
 from .assignment import Assignment, AssignmentError, Question, load_assignment
 from .batch import BatchSummary, discover, grade_batch
 from .kernels import KernelFactory, Limits
