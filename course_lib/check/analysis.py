@@ -299,6 +299,63 @@ def _mutated(params, mutation):
     return out
 
 
+def _number_text(value):
+    return f"{value:.6g}"
+
+
+def _given_left_out(model, params, spec):
+    """``(key, text, value)``: the values with one parameter the question sets left at the
+    model's default (the question's ``parameters`` not put in)."""
+    defaults = _values(model, {})
+    q = spec.quantity
+    for name in sorted(spec.parameters):
+        if name not in defaults or np.isclose(defaults[name], params[name], rtol=1e-12, atol=0):
+            continue
+        text = (f"Your value is the {q.label} with {name} = {_number_text(defaults[name])}, the "
+                f"model's default, instead of {name} = {_number_text(params[name])}, which this "
+                "question sets: put in every parameter value the question gives ("
+                + ", ".join(f"{k} = {_number_text(v)}" for k, v in sorted(spec.parameters.items()))
+                + ").")
+        yield f"parameter_default[{name}]", text, _safe(q.compute, model,
+                                                       {**params, name: defaults[name]},
+                                                       spec.amplitude)
+    changed = {k for k in spec.parameters if k in defaults and not np.isclose(
+        defaults[k], params[k], rtol=1e-12, atol=0)}
+    if len(changed) > 1:
+        text = (f"Your value is the {q.label} at the model's default parameter values; this "
+                "question sets " + ", ".join(f"{k} = {_number_text(params[k])}"
+                                             for k in sorted(changed))
+                + ": put them in.")
+        yield "parameter_default[all]", text, _safe(q.compute, model,
+                                                    {**params, **{k: defaults[k] for k in changed}},
+                                                    spec.amplitude)
+
+
+def _mutation_text(q, m, params, mp, spec, model):
+    """"Your value is the period of the model in which ..." -- with the mutation's own
+    explanation, unless the question's parameters already make part of it true (``I = 0``
+    given: "the link has a rotational inertia I" would be false), then what differs."""
+    text = f"Your value is the {q.label} of the model in which {m.title}."
+    given = set(spec.parameters)
+    idle = [k for k in m.subs if k in given and np.isclose(mp[k], params[k], rtol=1e-12, atol=0)]
+    if not idle:
+        return f"{text} {m.explanation}"
+    described = {str(p.symbol): p for p in model.parameters}
+    changed = [k for k in m.subs if k not in idle]
+
+    def what(k):
+        par = described.get(k)
+        about = f" ({par.description})" if par is not None and par.description else ""
+        return (f"{k}{about} is {_number_text(params[k])} in this question, not "
+                f"{_number_text(mp[k])}")
+    return (f"{text} This question sets {', '.join(f'{k} = {_number_text(params[k])}' for k in idle)}"
+            f" itself; what differs from its model is that {join_words([what(k) for k in changed])}.")
+
+
+def join_words(items):
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
 def alternatives(ref, spec):
     """``(key, text, value)`` of the plausible wrong values, most telling first, lazily."""
     model = ref.model
@@ -306,13 +363,14 @@ def alternatives(ref, spec):
     q = spec.quantity
     for key, text, f in q.related:
         yield key, text, _safe(f, model, params, spec.amplitude)
+    yield from _given_left_out(model, params, spec)
     if not q.mutations:
         return
     for m in ref.catalogue():
         mp = _mutated(params, m)
-        if mp is None:
-            continue
-        text = f"Your value is the {q.label} of the model in which {m.title}. {m.explanation}"
+        if mp is None or all(np.isclose(mp[k], params[k], rtol=1e-12, atol=0) for k in m.subs):
+            continue  # not a mutation of this question's model (it sets those values itself)
+        text = _mutation_text(q, m, params, mp, spec, model)
         yield m.key, text, _safe(q.compute, model, mp, spec.amplitude)
         for key, more, f in q.related:
             value = _safe(f, model, mp, spec.amplitude)

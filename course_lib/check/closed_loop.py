@@ -55,7 +55,7 @@ from ..kinematics import four_bar as kin
 from ..symbols import to_plain
 from .compare import close, compile_answer
 from .derived import constraint_jacobian_at
-from .diagnose import describe_match, join
+from .diagnose import describe_match, join, number_match
 from .normalize import AnswerError, check_names, to_table
 from .questions import forbidden_names, judge_entries, read_answer
 from .reference import Reference, model_key
@@ -737,7 +737,11 @@ def judge_loop_quantity(kind, answer, ref, opts, meta):
     if opts["diagnose"]:
         other = "crossed" if kin.branch_sign(branch) > 0 else "open"
         alt = ref.memo(key + ("other",), lambda: _dynamics_values(model, opts, other))
-        if abs(value - alt) <= opts["rtol"] * abs(alt) + opts["atol"]:
+        # named only with the margin of check.diagnose over the model's own value (the two
+        # branches may lie closer than a few tolerances: then neither is named)
+        named, _ = number_match(value, [alt], rtol=opts["rtol"], atol=opts["atol"],
+                                expected=expected)
+        if named is not None:
             details["matched"] = "wrong_branch"
             mut = _mutation(ref, "wrong_branch")
             diagnosis = describe_match("value", mut) + f" (It is the {other} branch's value.)"

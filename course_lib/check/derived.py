@@ -28,7 +28,7 @@ import sympy as sp
 from .analysis import alternatives, quantity_value, resolve
 from .compare import close, compile_answer
 from .diagnose import (describe_full, describe_match, entry_notes, find_matches, join,
-                       mutation_candidates)
+                       mutation_candidates, number_match)
 from .evaluate import split, stack
 from .normalize import AnswerError, as_square, check_names, to_table
 from .questions import forbidden_names, judge_entries, read_answer
@@ -305,10 +305,22 @@ def judge_quantity(kind, answer, ref, opts, meta):
                f"{_off_by(value, expected)}.")
     diagnosis = None
     if opts["diagnose"]:
-        for key, text, alt in alternatives(ref, spec):
-            if alt is not None and abs(value - alt) <= spec.rtol * abs(alt) + 1e-12:
-                details["matched"] = key
-                diagnosis = text
-                break
+        diagnosis = _named_value(value, list(alternatives(ref, spec)), spec.rtol, 1e-12,
+                                 expected, details)
     return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
                        details=details)
+
+
+def _named_value(value, found, rtol, atol, expected, details):
+    """The text of the candidate ``(key, text, value)`` a number matches with the margin of
+    :mod:`.diagnose` (the model's value a candidate too), else None (``details["ambiguous"]``
+    lists the candidates too close to tell apart)."""
+    named, close_ = number_match(value, [alt for _, _, alt in found], rtol=rtol, atol=atol,
+                                 expected=expected)
+    if named is None:
+        if close_:
+            details["ambiguous"] = [found[i][0] for i in close_]
+        return None
+    details["matched"] = found[named][0]
+    details["also_matches"] = [found[i][0] for i in close_ if i != named]
+    return found[named][1]

@@ -15,6 +15,21 @@ Two sources of explanation, tried in order:
 
 Everything here works on arrays of values; nothing is symbolic, so a diagnosis costs about as
 much as the check itself.
+
+**The margin rule.** A cause is named only when the answer matches it clearly better than every
+other candidate (the other mistakes and, for a number, the model's own value). Each candidate
+``i`` has a normalised error ``e_i``: the largest ``|answer - candidate| / tolerance`` over the
+entries and sample points (``tolerance = atol + rtol * scale``; ``e_i <= 1`` is a match).
+Candidates whose values coincide with the best one's are indistinguishable by this quantity:
+they are named together ("cannot be told apart"). The best candidate ``c`` is named when
+``e_c <= 1`` and every other candidate has ``e_i >= max(MARGIN * e_c, SEPARATION)``: at least
+:data:`MARGIN` times further from the answer and, for a number judged with the check's own
+tolerance, at least :data:`SEPARATION` tolerances away. Otherwise no cause is named and the
+message says only how the answer differs (:func:`number_match`, :func:`find_matches`).
+
+A candidate that would change a quantity whose own check passed in this notebook is not a
+candidate at all (:func:`course_lib.check.registry.passed_quantities`): the student's right V
+is not blamed for a sign in their equations.
 """
 from __future__ import annotations
 
@@ -22,10 +37,66 @@ import numpy as np
 
 __all__ = ["entry_label", "join", "factor_text", "find_matches", "rank", "entry_notes", "involved_names",
            "mutation_candidates", "transform_candidates", "describe_full", "describe_match",
-           "MATCH_RTOL", "PRIORITY"]
+           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match"]
 
 #: Relative tolerance for matching an answer with a mutated model.
 MATCH_RTOL = 1e-7
+#: How many times further from the answer than the named candidate every other one must be.
+MARGIN = 10.0
+#: For numbers: how many check tolerances every other candidate must be from the answer.
+SEPARATION = 2.0
+#: Values of two candidates that agree to this relative precision are the same value.
+_TIE_RTOL = 1e-9
+
+
+def number_match(value, candidates, *, rtol, atol=0.0, expected=None):
+    """Which candidate value a number matches with the margin of the module docstring.
+
+    Parameters
+    ----------
+    value : float
+        The answer.
+    candidates : sequence of float or None
+        The values of the candidate mistakes, in priority order (None: not computable).
+    rtol, atol : float
+        The check's tolerance.
+    expected : float, optional
+        The model's own value (a candidate too: an answer near it names no mistake).
+
+    Returns
+    -------
+    named : int or None
+        Index of the candidate to name (the first of those with the same value).
+    close : list of int
+        The candidates within the margin (the named one and its equals, or the ambiguous ones).
+
+    Examples
+    --------
+    >>> number_match(1.0, [1.0, 1.5], rtol=1e-3)
+    (0, [0])
+    >>> number_match(1.0, [1.0, 1.0006], rtol=1e-3)   # 0.06 % apart: a coincidence
+    (None, [0, 1])
+    >>> number_match(1.0, [1.04], rtol=0.05, expected=1.136)   # 9 % apart, 5 % tolerance
+    (None, [0])
+    """
+    vals = np.array([np.nan if c is None else float(c) for c in candidates], dtype=float)
+    if not vals.size or not np.isfinite(vals).any():
+        return None, []
+    with np.errstate(all="ignore"):
+        err = np.abs(value - vals) / (rtol * np.abs(vals) + atol + 1e-300)
+    err = np.where(np.isfinite(err), err, np.inf)
+    best = int(np.argmin(err))
+    if not err[best] <= 1.0:
+        return None, []
+    same = np.abs(vals - vals[best]) <= _TIE_RTOL * np.abs(vals[best]) + 1e-15
+    need = max(MARGIN * err[best], SEPARATION)
+    others = [float(e) for e, s in zip(err, same, strict=True) if not s]
+    if expected is not None:
+        others.append(abs(value - expected) / (rtol * abs(expected) + atol + 1e-300))
+    ties = [int(i) for i in np.flatnonzero(same)]
+    if all(e >= need for e in others):
+        return ties[0], ties
+    return None, sorted(set(ties) | {int(i) for i in np.flatnonzero(err < need)})
 
 
 def join(items, word="and") -> str:

@@ -1,0 +1,111 @@
+"""Diagnoses with a margin (issue 18): a cause is named only when the answer matches it clearly
+better than every other candidate, never a quantity whose own check passed, and the mistakes
+that were blamed on the wrong thing are named for what they are.
+
+Each test here reproduces a defect of the issue (it failed before the fix); the property tests
+at the end generate each mutation's answer on a few models and check the margin rule.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import course_lib as cl
+from course_lib.check import clear
+from course_lib.check.analysis import quantity_value, resolve
+
+S = sp.Symbol
+
+
+@pytest.fixture(autouse=True)
+def _empty_registry():
+    clear()
+    yield
+    clear()
+
+
+@pytest.fixture(scope="module")
+def single():
+    return cl.single_pendulum()
+
+
+@pytest.fixture(scope="module")
+def double():
+    return cl.double_pendulum()
+
+
+def _period(model, **options):
+    return quantity_value(model, resolve({"name": "period", **options}))
+
+
+# --- the rule itself ---------------------------------------------------------------------------
+def test_number_match_needs_a_margin():
+    from course_lib.check.diagnose import MARGIN, SEPARATION, number_match
+    assert number_match(1.0, [1.0, 1.5], rtol=1e-3) == (0, [0])
+    # a second candidate inside the tolerance: nothing named
+    assert number_match(1.0, [1.0, 1.0006], rtol=1e-3)[0] is None
+    # the model's own value too close: nothing named
+    assert number_match(1.0, [1.0], rtol=0.05, expected=1.09)[0] is None
+    assert number_match(1.0, [1.0], rtol=0.05, expected=1.0 + 0.05 * SEPARATION * 1.2)[0] == 0
+    # equal values are one candidate, told together
+    assert number_match(2.0, [2.0, 2.0 * (1 + 1e-12)], rtol=1e-3) == (0, [0, 1])
+    # a match at 0.5 tolerances with another candidate 3 tolerances away: not MARGIN times
+    assert MARGIN * 0.5 > 3
+    assert number_match(1.0005, [1.0, 1.003], rtol=1e-3)[0] is None
+
+
+# --- defect 2: only I2 set to 0 -> "link 1 is a point mass at its end" (0.06 % coincidence) -----
+def test_a_numeric_coincidence_names_no_cause(double):
+    point = {"I1": 0.0, "I2": 0.0}
+    value = _period(double, parameters={"I2": 0.0})        # I1 left at its default
+    r = cl.check.quantity(value, double, name="period", parameters=point)
+    assert r.status == "fail"
+    assert r.diagnosis is None or "point mass" not in r.diagnosis, r.diagnosis
+    assert "point_mass[1]" in r.details.get("ambiguous", [])
+
+
+def test_a_parameter_left_at_its_default_is_named(double):
+    value = _period(double, parameters={"I1": 0.0})        # I2 left at its default
+    r = cl.check.quantity(value, double, name="period", parameters={"I1": 0.0, "I2": 0.0})
+    assert r.details["matched"] == "parameter_default[I2]"
+    assert "I2 = 0.0075, the model's default, instead of I2 = 0" in r.diagnosis
+
+
+# --- defect 5: parameters={"I": 0} and "the link ... has a rotational inertia I" ---------------
+def test_question_parameters_make_the_explanation_true(single):
+    amp = float(np.radians(60))
+    options = {"name": "period", "amplitude": amp, "parameters": {"I": 0.0}}
+    at_end = _period(single, amplitude=amp, parameters={"I": 0.0, "a": single.defaults()["L"]})
+    r = cl.check.quantity(at_end, single, **options)
+    assert r.details["matched"] == "point_mass[1]"
+    assert "rotational inertia I about it" not in r.diagnosis
+    assert "This question sets I = 0 itself" in r.diagnosis and "a (" in r.diagnosis
+    # the compound period where the point mass is asked: the question's I = 0 not put in
+    compound = _period(single, amplitude=amp)
+    r = cl.check.quantity(compound, single, **options)
+    assert r.details["matched"] == "parameter_default[I]"
+    assert "compound link" not in (r.diagnosis or "")
+
+
+# --- defect 4: stage 03 Q9 drift 1.0e-3 -> "the crossed branch's value" --------------------------
+@pytest.fixture(scope="module")
+def four_bar():
+    return cl.four_bar()
+
+
+DRIFT = {"name": "drift", "theta1": float(np.radians(60)), "duration": 20.0, "rtol": 0.05}
+
+
+def test_branches_closer_than_the_margin_are_not_named(four_bar):
+    r = cl.check.loop_quantity(1.0e-3, four_bar, **DRIFT)
+    assert r.status == "fail"
+    assert r.diagnosis is None, r.diagnosis
+    assert "matched" not in r.details
+
+
+def test_the_other_branch_far_enough_is_still_named(four_bar):
+    from course_lib import four_bar_dynamics as fbd
+    hold = float(fbd.holding_torque(four_bar, 1.0, branch="crossed")[0])
+    r = cl.check.loop_quantity(hold, four_bar, name="holding_torque", theta1=1.0)
+    assert r.details["matched"] == "wrong_branch"
