@@ -109,3 +109,62 @@ def test_the_other_branch_far_enough_is_still_named(four_bar):
     hold = float(fbd.holding_torque(four_bar, 1.0, branch="crossed")[0])
     r = cl.check.loop_quantity(hold, four_bar, name="holding_torque", theta1=1.0)
     assert r.details["matched"] == "wrong_branch"
+
+
+# --- defect 1: Q on the left-hand side, d/dt dL/dq' + dL/dq, and a V that passed ----------------
+t = S("t")
+th = sp.Function("theta")(t)
+m, a, g, I, b = sp.symbols("m a g I b")
+T1 = (I + m * a**2) * th.diff(t)**2 / 2
+V1 = -m * g * a * sp.cos(th)
+LAG = T1 - V1
+DDT = LAG.diff(th.diff(t)).diff(t)
+DQ = LAG.diff(th)
+Q1 = sp.Function("tau")(t) - b * th.diff(t)
+
+
+@pytest.fixture(scope="module")
+def driven():
+    return cl.single_pendulum(friction=True, torque=True)
+
+
+def test_q_on_the_left_is_named_as_such(driven):
+    r = cl.check.equations(sp.Eq(DDT - DQ + Q1, 0), driven)
+    assert r.status == "fail"
+    assert r.details["matched"] == "generalized_force_sign", r.diagnosis
+    assert "gravity" not in r.diagnosis
+
+
+def test_a_passed_v_is_not_blamed(single, driven):
+    assert cl.check.potential_energy(V1, single, question="V").status == "pass"
+    for answer, model in ((sp.Eq(DDT + DQ, 0), single), (sp.Eq(DDT + DQ, Q1), driven)):
+        r = cl.check.equations(answer, model, question="eom")
+        assert r.details["matched"] == "lagrange_sign", r.diagnosis
+        assert "gravity acts the wrong way" not in r.diagnosis
+        assert "grow upwards" not in r.diagnosis
+    # without the passed V, the classic reading stays first (and the other is mentioned)
+    clear()
+    r = cl.check.equations(sp.Eq(DDT + DQ, 0), single)
+    assert r.details["matched"] == "gravity_sign" and "lagrange_sign" in r.details["also_matches"]
+
+
+def test_the_grader_keeps_what_passed_before(single):
+    import json
+
+    from course_lib.grading import _export
+    from course_lib.grading.assignment import Question
+    from course_lib.grading.execute import Exported
+    from course_lib.grading.verdict import judge_all
+    spec = cl.check.model_spec(single)
+    seen_v = cl.check.potential_energy(V1, single, question="V", points=1)
+    seen = cl.check.equations(sp.Eq(DDT + DQ, 0), single, question="eom", points=3)
+    questions = [Question(id="V", kind="potential_energy", points=1.0, hidden=False,
+                          answer="V", model=spec, options={}),
+                 Question(id="eom", kind="equations", points=3.0, hidden=False,
+                          answer="eom", model=spec, options={})]
+    values = {name: Exported(key=name, data=json.loads(json.dumps(_export.encode(x))),
+                             where="check cell")
+              for name, x in (("V", V1), ("eom", sp.Eq(DDT + DQ, 0)))}
+    graded = judge_all(questions, values)
+    assert [v.status for v in graded] == [seen_v.status, seen.status]
+    assert graded[1].diagnosis == seen.diagnosis and "lagrange" in seen.details["matched"]

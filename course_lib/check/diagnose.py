@@ -33,11 +33,15 @@ is not blamed for a sign in their equations.
 """
 from __future__ import annotations
 
+import contextvars
+from contextlib import contextmanager
+
 import numpy as np
 
 __all__ = ["entry_label", "join", "factor_text", "find_matches", "rank", "entry_notes", "involved_names",
            "mutation_candidates", "transform_candidates", "describe_full", "describe_match",
-           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match"]
+           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match",
+           "vouched", "admissible"]
 
 #: Relative tolerance for matching an answer with a mutated model.
 MATCH_RTOL = 1e-7
@@ -178,8 +182,10 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
 
 #: For each checked quantity, the families of mistakes to name first when several match.
 PRIORITY = {
-    "forcing": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction", "trig"),
-    "equations": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction"),
+    "forcing": ("gravity", "lagrange", "sign", "coriolis", "small_angle", "inputs", "friction",
+                "trig"),
+    "equations": ("gravity", "lagrange", "sign", "coriolis", "small_angle", "inputs",
+                  "friction"),
     "potential_energy": ("gravity", "trig", "small_angle"),
     "linearization": ("equilibrium", "linear"),
 }
@@ -273,6 +279,49 @@ def involved_names(names, student_at, reference_at, base_student, base_reference
     return out
 
 
+# --- what the notebook already vouches for ------------------------------------------------------
+_VOUCHED = contextvars.ContextVar("course_lib_vouched", default=())
+
+
+@contextmanager
+def vouched(kinds):
+    """Within the block, mutations that change one of the quantities ``kinds`` (whose checks
+    passed in this notebook, for this model) are no candidates (:func:`admissible`)."""
+    token = _VOUCHED.set(tuple(kinds))
+    try:
+        yield
+    finally:
+        _VOUCHED.reset(token)
+
+
+def admissible(ref, mutations):
+    """``mutations`` without those that change a quantity the notebook vouches for."""
+    kinds = _VOUCHED.get()
+    mutations = list(mutations)
+    if not kinds:
+        return mutations
+    return [m for m in mutations if not any(
+        k in m.kinds and ref.memo(("changes vouched", k, m.key), lambda k=k, m=m: _changes(ref, k, m))
+        for k in kinds)]
+
+
+def _changes(ref, kind, mutation) -> bool:
+    """Whether ``mutation`` changes the values of ``kind`` (V up to a constant)."""
+    try:
+        with np.errstate(all="ignore"):
+            if kind == "potential_energy":
+                a, b = ref.offset_values(kind, mutation), ref.offset_values(kind)
+            else:
+                a, b = ref.values(kind, mutation), ref.values(kind)
+            scale = np.abs(ref.magnitudes(kind))
+    except Exception:  # noqa: BLE001 - a quantity the model does not have: vouches for nothing
+        return False
+    if a is None or b is None or a.shape != b.shape or not np.isfinite(a).all():
+        return False
+    scale = np.maximum(np.broadcast_to(scale, b.shape), np.abs(a))
+    return not _close(a, scale, b, scale, 1e-9).all()
+
+
 # --- the mutations of a reference, and how a match is told ------------------------------------
 def mutation_candidates(ref, kind, *, offset=False, pairs=False, compute=None):
     """(mutation, values) in priority order, lazily.
@@ -280,8 +329,9 @@ def mutation_candidates(ref, kind, *, offset=False, pairs=False, compute=None):
     ``offset``: values minus their values at resampled coordinates (a constant of V cancels);
     ``pairs``: the pairs of combinable mistakes instead of the single ones; ``compute``:
     ``f(ref, mutation) -> values`` for a quantity that is not one of the reference's own.
+    Mutations that change a quantity vouched for (:func:`vouched`) are left out.
     """
-    muts = [m for m in ref.catalogue() if kind in m.kinds]
+    muts = admissible(ref, [m for m in ref.catalogue() if kind in m.kinds])
     if pairs:
         muts = ref.pairs(kind, muts)
     if compute is None and not offset:  # once per kind: later checks find the values cached

@@ -36,7 +36,8 @@ from .dynamics import equations as judge_equations, linearization as judge_linea
 from .normalize import AnswerError, is_unanswered
 from .questions import judge_entries
 from .reference import reference
-from .registry import record
+from .diagnose import vouched
+from .registry import passed_quantities, record
 from .result import LABELS, make_result
 
 __all__ = ["Kind", "KINDS", "verdict", "model_spec", "model_from_spec", "PUBLIC", "COMMON"]
@@ -561,7 +562,52 @@ def _options(kind, options):
     return opts
 
 
-def verdict(kind, answer, spec, *, diagnose=True, **options):
+def _same_quantity(kind, a, b):
+    """Whether models ``a`` and ``b`` have the same quantity ``kind`` (by name, expanded)."""
+    key = (kind, id(a), id(b))
+    if key not in _SAME:
+        import sympy
+
+        from .compare import plain_by_name
+
+        def of(model):
+            eom = model.eom
+            return {"kinetic_energy": lambda: [model.kinetic_energy],
+                    "potential_energy": lambda: [model.potential_energy],
+                    "mass_matrix": lambda: list(eom.mass_matrix),
+                    "gravity": lambda: list(eom.gravity),
+                    "forcing": lambda: list(eom.forcing)}[kind]()
+        try:
+            xs, ys = of(a), of(b)
+            _SAME[key] = len(xs) == len(ys) and all(
+                sympy.expand(sympy.expand_trig(plain_by_name(x) - plain_by_name(y))) == 0
+                for x, y in zip(xs, ys, strict=True))
+        except Exception:  # noqa: BLE001 - cannot tell: vouches for nothing
+            _SAME[key] = False
+    return _SAME[key]
+
+
+_SAME: dict = {}
+
+
+def vouched_kinds(passed, model):
+    """The kinds among ``passed`` (:func:`~course_lib.check.registry.passed_quantities`) whose
+    quantity is this model's own (the same model, or one with the same quantity)."""
+    out = []
+    mine = model_spec(model)
+    for item in passed or ():
+        kind = item.get("kind")
+        try:
+            other = item.get("model")
+            same = other == mine or _same_quantity(kind, model_from_spec(other), model)
+        except Exception:  # noqa: BLE001 - a record the grader cannot rebuild
+            same = False
+        if same and kind not in out:
+            out.append(kind)
+    return out
+
+
+def verdict(kind, answer, spec, *, diagnose=True, passed=None, **options):
     """The verdict of a check, as a pure function of its inputs.
 
     Parameters
@@ -574,6 +620,9 @@ def verdict(kind, answer, spec, *, diagnose=True, **options):
         ``{"builder": ..., "options": ...}`` as stored in a REGISTRY record, or the model.
     diagnose : bool
         Explain a wrong answer (the grading kernels pass False: the grader diagnoses).
+    passed : list of dict, optional
+        ``[{"kind", "model"}]``: the quantities whose checks passed earlier in this notebook
+        (:func:`~course_lib.check.registry.passed_quantities`); the diagnosis blames none of them.
     **options
         ``question``, ``points``, ``hidden`` and the kind's own options (:attr:`Kind.options`).
 
@@ -605,7 +654,8 @@ def verdict(kind, answer, spec, *, diagnose=True, **options):
         except Exception as err:  # noqa: BLE001
             raise AnswerError("invalid", f"the model of this question cannot be built ({err}); "
                                          "this is a problem in the question itself.") from None
-        return entry.judge(entry, answer, reference(model), opts, meta)
+        with vouched(vouched_kinds(passed, model) if diagnose else ()):
+            return entry.judge(entry, answer, reference(model), opts, meta)
     except AnswerError as err:
         return make_result(err.status, err.message, meta)
     except Exception as err:  # noqa: BLE001 - a check never raises into a notebook
@@ -623,7 +673,8 @@ def _check(kind, answer, model, question, points, hidden, options):
         # its own process, so the in-kernel check skips the costly diagnosis
         diagnose = False
     result = verdict(kind, answer, model, question=question, points=points, hidden=hidden,
-                     diagnose=diagnose, **options)
+                     diagnose=diagnose, passed=passed_quantities(exclude=question) if diagnose
+                     else None, **options)
     if question is not None:
         try:
             spec = {"model": model_spec(model)}

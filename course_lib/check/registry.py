@@ -16,10 +16,17 @@ A record::
 
 For :func:`course_lib.check.compare` the record has ``"expected"`` (``sympy.srepr`` of the
 expected answer) instead of ``"model"``.
+
+The records are also the notebook's memory of what the student already got right:
+:func:`passed_quantities` lists the quantities (T, V, M, G, the forcing) whose visible check
+passed, and a later check's diagnosis never blames one of them (a right V is not "gravity acts
+the wrong way" in the equations built from it). The grader keeps the same list from its own
+verdicts, in the order of the assignment (:func:`course_lib.grading.submission`), so the
+diagnosis it records is the one the student saw.
 """
 from __future__ import annotations
 
-__all__ = ["REGISTRY", "record", "clear"]
+__all__ = ["REGISTRY", "record", "clear", "passed_quantities", "VOUCHING"]
 
 #: The records of the checks run with a question id, in the order first run.
 REGISTRY: list = []
@@ -58,3 +65,25 @@ def record(result, *, kind, spec, options):
 def clear():
     """Forget every record (e.g. between notebooks in one process)."""
     REGISTRY.clear()
+
+
+#: The kinds whose pass vouches for a quantity that later answers are derived from.
+VOUCHING = ("kinetic_energy", "potential_energy", "mass_matrix", "gravity", "forcing")
+
+
+def passed_quantities(records=None, *, exclude=None) -> list:
+    """``[{"kind", "model"}]`` of the visible checks of :data:`VOUCHING` kinds that passed.
+
+    ``records``: REGISTRY (default) or the grader's own list of the same shape; ``exclude``:
+    the question being checked (its own earlier verdict vouches for nothing).
+    """
+    records = REGISTRY if records is None else records
+    out = []
+    for r in records:
+        if r.get("status") != "pass" or r.get("kind") not in VOUCHING or r.get("hidden") \
+                or r.get("question") == exclude or not isinstance(r.get("model"), dict):
+            continue
+        item = {"kind": r["kind"], "model": r["model"]}
+        if item not in out:
+            out.append(item)
+    return out

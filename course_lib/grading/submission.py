@@ -42,7 +42,7 @@ import nbformat
 
 from .execute import Execution, plan_exports, run_submission
 from .provenance import POLICIES, find_copies
-from .verdict import QuestionVerdict, judge
+from .verdict import QuestionVerdict, judge_all
 
 __all__ = ["grade_submission", "read_notebook", "overlap", "Overlap", "GRADER_VERSION", "NOTES"]
 
@@ -257,7 +257,7 @@ def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
         problems.append(("cell-errors", f"{len(errors)} cell(s) raised an error, first cell "
                                         f"{errors[0].index + 1}: {errors[0].error}"))
     t1 = time.monotonic()
-    verdicts = [judge(q, execution.values.get(q.answer), execution) for q in assignment.questions]
+    verdicts = judge_all(assignment.questions, execution.values, execution)
     problems += _copies(nb, assignment, verdicts, execution, copied)
     rec["cells"] = [{"index": c.index, "status": c.status, "seconds": c.seconds,
                      "error": c.error} for c in execution.cells]

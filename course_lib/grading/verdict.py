@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 
 from . import wire
 
-__all__ = ["QuestionVerdict", "judge", "VERDICT_TIMEOUT", "STATUSES"]
+__all__ = ["QuestionVerdict", "judge", "judge_all", "VERDICT_TIMEOUT", "STATUSES"]
 
 #: Wall-time bound of one verdict in the grader, s.
 VERDICT_TIMEOUT = 60.0
@@ -136,11 +136,15 @@ def _check_module():
     return check
 
 
-def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOUT):
+def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOUT,
+          passed=None):
     """The :class:`QuestionVerdict` of ``question`` given its export (or None).
 
     ``execution`` (an :class:`~course_lib.grading.execute.Execution`) gives the context of a
-    missing answer: the names the notebook defined and where it stopped.
+    missing answer: the names the notebook defined and where it stopped. ``passed``: the
+    quantities whose visible questions passed before this one
+    (:func:`course_lib.check.registry.passed_quantities` of :func:`passed_record` entries), which
+    the diagnosis does not blame, as in the notebook.
     """
     start = time.monotonic()
     base = dict(id=question.id, kind=question.kind, points=float(question.points),
@@ -197,7 +201,8 @@ def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOU
                 # instructor's check asked for no diagnosis: said explicitly, never read from
                 # the environment
                 options.setdefault("diagnose", True)
-                result = check.verdict(question.kind, answer, question.model, **meta, **options)
+                result = check.verdict(question.kind, answer, question.model, **meta,
+                                       passed=passed, **options)
     except _Timeout:
         return done("error", f"the grader could not decide this answer within {timeout:g} s; "
                              "your instructor will look at it.")
@@ -221,3 +226,16 @@ def _stopped(execution):
                     "export-failed"):
             return message.split(";")[0]
     return ""
+
+
+def judge_all(questions, values, execution=None):
+    """The verdicts of ``questions`` in order, each diagnosed knowing which quantities passed
+    before it (the notebook's REGISTRY records, rebuilt from the grader's own verdicts)."""
+    from ..check.registry import passed_quantities
+    records, verdicts = [], []
+    for q in questions:
+        v = judge(q, values.get(q.answer), execution, passed=passed_quantities(records))
+        verdicts.append(v)
+        records.append({"question": q.id, "kind": q.kind, "hidden": q.hidden,
+                        "model": q.model, "status": v.status})
+    return verdicts

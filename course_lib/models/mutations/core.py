@@ -197,8 +197,24 @@ def _sign_and_load_mutations(W, eom, model):
                                    "accelerations q'' = M^-1 forcing)",
         "The forcing is the right-hand side of M q'' = forcing, before dividing by M.", "sign",
         transform=divided, kinds=frozenset({"forcing"})))
+    out.append(Mutation(
+        "lagrange_sign", "the sign of dL/dq is wrong in Lagrange's equation (d/dt(dL/dq') + "
+                         "dL/dq instead of d/dt(dL/dq') - dL/dq)",
+        "Lagrange's equation is d/dt(dL/dq') - dL/dq = Q: with L = T - V, the term -dL/dq "
+        "gives +dV/dq (the gravity terms) and -dT/dq (part of the velocity terms); with the "
+        "wrong sign both change sign, although T and V are right.", "lagrange",
+        transform=_lagrange_sign, kinds=frozenset({"forcing", "equations"})))
     roles = getattr(model, "parameters_with_role", None)
     friction = roles("friction") if roles is not None else []
+    if friction and inputs:
+        out.append(Mutation(
+            "generalized_force_sign", f"the generalized forces Q (the inputs {names} and the "
+                                      "friction) have the wrong sign (Q moved to the left-hand "
+                                      "side of d/dt(dL/dq') - dL/dq = Q without changing its sign)",
+            "Q, the work of the inputs and of the friction per unit of each coordinate, stands "
+            "on the right of d/dt(dL/dq') - dL/dq = Q: moved to the left it changes sign.",
+            "inputs", transform=lambda P, env: {"Act": -P["Act"], "Fr": -P["Fr"]},
+            kinds=_DYNAMIC))
     if friction:
         out += [Mutation("friction_missing", "the friction terms are missing",
                          "Viscous friction at a joint gives -b times the joint's relative rate on "
@@ -210,6 +226,31 @@ def _sign_and_load_mutations(W, eom, model):
                          "Friction opposes the motion: -b times the joint rate in the forcing.",
                          "friction", transform=lambda P, env: {"Fr": -P["Fr"]}, kinds=_DYNAMIC)]
     return out
+
+
+def _kinetic_gradient(P):
+    """``dT/dq_k = q'^T (dM/dq_k) q' / 2`` at the points of ``P["M"]`` (complex steps on M), and
+    its part in the squares of single rates: two arrays (n, N). Only for a model whose
+    coordinates all have speeds of their own (no closed loop)."""
+    import numpy as np
+    ref = P.ref
+    if len(ref.q) != ref.n or not ref.quadratic:
+        raise ValueError("dT/dq of a reduced or non-quadratic kinetic energy")
+    env = P.env_for("M")
+    base = {k: np.asarray(v, dtype=complex) for k, v in env.items()}
+    rates = np.array([np.real(base[r]) for r in ref.rates])
+    full, squares = [], []
+    for q in ref.q:
+        dM = np.imag(ref.M({**base, q: base[q] + 1e-20j})) / 1e-20
+        full.append(0.5 * np.einsum("in,ijn,jn->n", rates, dM, rates))
+        squares.append(0.5 * np.einsum("in,iin,in->n", rates, dM, rates))
+    return np.array(full), np.array(squares)
+
+
+def _lagrange_sign(P, env):
+    """d/dt(dL/dq') + dL/dq: -C q' = dT/dq - M' q' becomes -(dT/dq + M' q'), G changes sign."""
+    dT, dT_squares = _kinetic_gradient(P)
+    return {"Cor": P["Cor"] - 2 * dT, "Cen": P["Cen"] - 2 * dT_squares, "G": -P["G"]}
 
 
 def _only_row(column, j):
