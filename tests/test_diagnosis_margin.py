@@ -168,3 +168,28 @@ def test_the_grader_keeps_what_passed_before(single):
     graded = judge_all(questions, values)
     assert [v.status for v in graded] == [seen_v.status, seen.status]
     assert graded[1].diagnosis == seen.diagnosis and "lagrange" in seen.details["matched"]
+
+
+# --- defect 3: the mistakes of forming C are named, not a Steiner term or T ----------------------
+def _coriolis_answers():
+    m2, L1, a2, th2, t1d, t2d = sp.symbols("m2 L1 a2 theta2 theta1_dot theta2_dot")
+    th1 = S("theta1")
+    h = m2 * L1 * a2 * sp.sin(th2)
+    C = sp.Matrix([[-h * t2d, -h * (t1d + t2d)], [h * t1d, 0]])
+    c2 = sp.cos(th2)
+    I1, I2, m1, a1 = sp.symbols("I1 I2 m1 a1")
+    M = sp.Matrix([[I1 + I2 + m1 * a1**2 + m2 * (L1**2 + a2**2 + 2 * L1 * a2 * c2),
+                    I2 + m2 * (a2**2 + L1 * a2 * c2)],
+                   [I2 + m2 * (a2**2 + L1 * a2 * c2), I2 + m2 * a2**2]])
+    Mdot = M.applyfunc(lambda e: e.diff(th1) * t1d + e.diff(th2) * t2d)
+    return {"transposed": C.T, "zero": sp.zeros(2), "mdot": Mdot, "mdot_half": Mdot / 2,
+            "double": 2 * C}
+
+
+@pytest.mark.parametrize("form", ["transposed", "zero", "mdot", "mdot_half", "double"])
+def test_the_mistakes_of_forming_c_are_named(double, form):
+    r = cl.check.coriolis(_coriolis_answers()[form], double)
+    assert r.status == "fail"
+    assert r.details["matched"] == f"coriolis_form:{form}", r.diagnosis
+    for wrong in ("Steiner", "kinetic energy", "coupling terms"):
+        assert wrong not in r.diagnosis

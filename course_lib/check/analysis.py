@@ -366,7 +366,8 @@ def alternatives(ref, spec):
     yield from _given_left_out(model, params, spec)
     if not q.mutations:
         return
-    for m in ref.catalogue():
+    from .diagnose import admissible
+    for m in admissible(ref, ref.catalogue()):
         mp = _mutated(params, m)
         if mp is None or all(np.isclose(mp[k], params[k], rtol=1e-12, atol=0) for k in m.subs):
             continue  # not a mutation of this question's model (it sets those values itself)

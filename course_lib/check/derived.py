@@ -27,7 +27,7 @@ import sympy as sp
 
 from .analysis import alternatives, quantity_value, resolve
 from .compare import close, compile_answer
-from .diagnose import (describe_full, describe_match, entry_notes, find_matches, join,
+from .diagnose import (admissible, describe_full, describe_match, entry_notes, find_matches, join,
                        mutation_candidates, number_match)
 from .evaluate import split, stack
 from .normalize import AnswerError, as_square, check_names, to_table
@@ -113,13 +113,57 @@ def christoffel(ref, env):
     derivatives of M by complex steps.
     """
     n = ref.n
+    dM, rates = _mass_derivatives(ref, env)
+    c = 0.5 * (dM + np.einsum("ikjn->ijkn", dM) - np.einsum("jkin->ijkn", dM))
+    return np.einsum("ijkn,kn->ijn", c, rates).reshape(n * n, -1)
+
+
+def _mass_derivatives(ref, env):
+    """``dM_ij/dq_k`` (n, n, n, N) by complex steps, and the rates (n, N), at ``env``."""
+    n = ref.n
     base = {k: np.asarray(v, dtype=complex) for k, v in env.items()}
     blocks = [{**base, q: base[q] + 1j * _H} for q in ref.q]
     parts = split(ref.progM.run(stack(blocks), magnitudes=False)[0], len(blocks))
     dM = np.stack([np.imag(p).reshape(n, n, -1) / _H for p in parts], axis=2)  # dM_ij/dq_k
-    c = 0.5 * (dM + np.einsum("ikjn->ijkn", dM) - np.einsum("jkin->ijkn", dM))
-    rates = np.array([np.real(base[r]) for r in ref.rates])
-    return np.einsum("ijkn,kn->ijn", c, rates).reshape(n * n, -1)
+    return dM, np.array([np.real(base[r]) for r in ref.rates])
+
+
+_C_RULE = ("C_ij = sum_k c_ijk q'_k with the Christoffel symbols c_ijk = (dM_ij/dq_k + "
+           "dM_ik/dq_j - dM_jk/dq_i) / 2")
+#: The mistakes of forming C itself: (key, title, explanation, C from (Christoffel C, M')).
+_C_FORMS = (
+    ("transposed", "C is the transpose of the Christoffel choice (C_ji where C_ij belongs)",
+     f"Row i of C belongs to the equation of q_i and column j multiplies q'_j: {_C_RULE}.",
+     lambda C, Md: np.swapaxes(C, 0, 1)),
+    ("zero", "C is zero (no Christoffel symbols)",
+     "M depends on the configuration, so Lagrange's equations give velocity terms C q': "
+     f"{_C_RULE}.", lambda C, Md: 0 * C),
+    ("mdot", "C is M' alone (the time derivative of M, without the -dT/dq part)",
+     "d/dt(dT/dq') = M q'' + M' q' gives M' q', but Lagrange's equation also has -dT/dq = "
+     f"-q'^T (dM/dq) q'/2; the Christoffel symbols combine both: {_C_RULE}.",
+     lambda C, Md: Md),
+    ("mdot_half", "C is M'/2 (half the time derivative of M)",
+     "For the Christoffel choice M' - 2C is skew-symmetric, which does not make C = M'/2 "
+     f"(that is only C's symmetric part): {_C_RULE}.", lambda C, Md: Md / 2),
+    ("double", "the factor 1/2 of the Christoffel symbols is missing (C is twice the "
+               "Christoffel choice)",
+     f"{_C_RULE}: keep the 1/2.", lambda C, Md: 2 * C),
+)
+
+
+def _coriolis_forms(ref):
+    """(mutation, values (n * n, N)) of the mistakes of forming C itself (:data:`_C_FORMS`)."""
+    from ..models.mutations import Mutation
+
+    def compute():
+        n = ref.n
+        dM, rates = _mass_derivatives(ref, ref.env)
+        C = christoffel(ref, ref.env).reshape(n, n, -1)
+        Md = np.einsum("ijkn,kn->ijn", dM, rates)
+        return [(Mutation(f"coriolis_form:{key}", title, why, "coriolis_form",
+                          kinds=frozenset({"coriolis"})), f(C, Md).reshape(n * n, -1))
+                for key, title, why, f in _C_FORMS]
+    return ref.memo("coriolis forms", compute)
 
 
 def judge_coriolis(kind, answer, ref, opts, meta):
@@ -161,8 +205,15 @@ def judge_coriolis(kind, answer, ref, opts, meta):
                "C q' + G = B r + Q.")
     diagnosis = None
     if opts["diagnose"]:
-        diagnosis = _diagnose_vector("C q'", "coriolis", ref, S, S_mag, R, R_mag, ok, details,
-                                     label_of=lambda k: f"(C q')[{k}]")
+        # first the mistakes of forming C itself, told on the matrix; then the models whose
+        # C q' the answer's is
+        Cc = christoffel(ref, ref.env)
+        full, _ = find_matches(C, C_mag, Cc, np.abs(Cc), _coriolis_forms(ref))
+        if full:
+            diagnosis = describe_full(kind.label, "coriolis", full, details)
+        else:
+            diagnosis = _diagnose_vector("C q'", "coriolis", ref, S, S_mag, R, R_mag, ok,
+                                         details, label_of=lambda k: f"(C q')[{k}]")
     return make_result("fail", message, meta, wrong=[(int(k), 0) for k in wrong],
                        diagnosis=diagnosis, details=details)
 
@@ -235,7 +286,7 @@ def judge_output(kind, answer, ref, opts, meta):
 def _output_candidates(ref, out, env, eliminated):
     """(mutation, output values) of the mistakes: the mutation's parameters with the model's
     accelerations, and (for an answer without q'') with the mutated model's accelerations."""
-    for m in ref.catalogue():
+    for m in admissible(ref, ref.catalogue()):
         if "output" not in m.kinds:
             continue
         first = None

@@ -26,7 +26,8 @@ import sympy as sp
 
 from ..models.mutations import Mutation
 from .compare import close, compile_answer
-from .diagnose import describe_full, describe_match, entry_notes, join, mutation_candidates
+from .diagnose import (admissible, describe_full, describe_match, entry_notes, join,
+                       mutation_candidates)
 from .evaluate import split, stack
 from .normalize import AnswerError, Table, as_square, as_vector, check_names, residual, to_table
 from .result import make_result as _result
@@ -370,7 +371,7 @@ def _is_equilibrium(ref, equilibrium, inputs0):
 
 def _diagnose_linear(ref, S, S_mag, R, ok, equilibrium, inputs0, numeric, rtol, details, label):
     muts = _linear_mutations(ref, equilibrium)
-    muts += [m for m in ref.catalogue() if "linearization" in m.kinds]
+    muts += admissible(ref, [m for m in ref.catalogue() if "linearization" in m.kinds])
     scale_floor = np.abs(R).max() * 1e-9
     best = None
     for pairs in (False, True):
