@@ -169,8 +169,9 @@ def test_coriolis_mistakes():
     assert r.status == "fail" and r.details["matched"] == "coriolis_sign"
     r = check.coriolis(2 * C, double())
     assert r.status == "fail" and r.wrong_entries == [(0, 0), (1, 0)]
-    assert r.diagnosis.startswith("Your C q' matches the model in which the factor 1/2 of the "
-                                  "kinetic energy is missing")
+    # the mistake of forming C itself (issue 18: not "the 1/2 of T", T having passed)
+    assert r.diagnosis.startswith("Your Coriolis matrix matches the model in which the factor 1/2 "
+                                  "of the Christoffel symbols is missing")
     r = check.coriolis(C + sp.Matrix([[S("theta1_ddot"), 0], [0, 0]]), double())
     assert r.status == "fail" and "contains theta1_ddot" in r.message
     r = check.coriolis([[1, 2]], double())
