@@ -193,3 +193,37 @@ def test_the_mistakes_of_forming_c_are_named(double, form):
     assert r.details["matched"] == f"coriolis_form:{form}", r.diagnosis
     for wrong in ("Steiner", "kinetic energy", "coupling terms"):
         assert wrong not in r.diagnosis
+
+
+# --- defect 6: stage 05 -- a missing inertia term, the permuted state, A transposed ------------
+@pytest.fixture(scope="module")
+def furuta_hand():
+    import test_stage05_as_seen as s5   # the hand derivations of stage 05 (tests/ on sys.path)
+    return s5
+
+
+@pytest.mark.parametrize("name, key", [("J_m", "rotor_inertia_missing"),
+                                       ("J2zz", "inertia_moment_missing[2,zz]")])
+def test_a_missing_inertia_term_is_not_numbers(furuta_hand, name, key):
+    model = furuta_hand.gas.model("furuta")
+    T = furuta_hand.T.subs(S(name), 0)
+    for check, answer in ((cl.check.kinetic_energy, T),
+                          (cl.check.mass_matrix, furuta_hand.mass_matrix(T))):
+        r = check(answer, model)
+        assert r.status == "fail"
+        assert "numbers" not in r.diagnosis, r.diagnosis
+        assert r.details["matched"] == key, r.diagnosis
+        assert f"{name} = 0" in r.diagnosis
+
+
+def test_the_permuted_state_and_the_transpose_are_named(furuta_hand):
+    model = furuta_hand.gas.model("furuta")
+    A, B = furuta_hand.A_up, furuta_hand.B_up
+    P = sp.Matrix([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]])
+    r = cl.check.linearization((P * A * P, P * B), model, **furuta_hand.UP)
+    assert r.details["matched"] == "lin:order[1,0]", r.diagnosis
+    assert "(theta2, theta1, theta2_dot, theta1_dot)" in r.diagnosis
+    assert "no gravity" not in r.diagnosis
+    r = cl.check.linearization((A.T, B), model, **furuta_hand.UP)
+    assert r.details["matched"] == "lin:transposed", r.diagnosis
+    assert "ordered" not in r.diagnosis

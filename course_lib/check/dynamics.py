@@ -270,6 +270,19 @@ def _make_linear_mutations(ref, equilibrium):
                             f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
                             f"{', '.join(ref.rates)}).", "linear", kinds=kinds,
                             linear="interleaved"))
+    out.append(Mutation("lin:transposed", "A is transposed (A[j, i] where A[i, j] belongs)",
+                        "Row i of A is the equation of the rate of state i, column j multiplies "
+                        "state j: A[i, j] = d(x_i')/d(x_j).", "linear", kinds=kinds,
+                        linear="transposed"))
+    for perm in itertools.permutations(range(ref.n)):
+        if list(perm) == list(range(ref.n)) or ref.n > 3:
+            continue
+        state = [ref.q[k] for k in perm] + [ref.rates[k] for k in perm]
+        out.append(Mutation(f"lin:order[{','.join(map(str, perm))}]",
+                            f"the state is ordered ({', '.join(state)})",
+                            f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
+                            f"{', '.join(ref.rates)}), in the order of the model's coordinates.",
+                            "linear", kinds=kinds, linear="order:" + ",".join(map(str, perm))))
     here = ", ".join(f"{q} = {_angle_text(v)}" for q, v in zip(ref.q, equilibrium, strict=False))
     for r in range(1, len(ref.angles) + 1):
         for subset in itertools.combinations(ref.angles, r):

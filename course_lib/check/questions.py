@@ -338,15 +338,21 @@ def _numbers_for_parameters(kind, ref, opts, prog, S, S_mag):
     missing = sorted((_reference_names(kind, ref) & set(ref.parameters)) - prog.names)
     if not missing:
         return None
-    env = dict(ref.env)
+    env, zero = dict(ref.env), dict(ref.env)
     for p in missing:
         env[p] = np.full(ref.samples, ref.defaults[p])
+        zero[p] = 0 * ref.env[p]
     try:
         R = kind.values_at(ref, opts, env)
+        R0 = kind.values_at(ref, opts, zero)
     except Exception:  # noqa: BLE001
         return None
     good, _ = close(R, np.abs(R), S, S_mag, rtol=1e-6, atol=1e-9)
-    if good.all():
+    # the margin (check.diagnose): a default that is small at the sample scale (a rotor's
+    # 4.6e-6 kg m^2) makes "numbers for J_m" and "no J_m at all" the same values; an answer
+    # that is the model without those parameters has no numbers to blame
+    dropped, _ = close(R0, np.abs(R0), S, S_mag, rtol=1e-6, atol=1e-9)
+    if good.all() and not dropped.all():
         return (f"Your answer uses numbers where the model has the parameters {join(missing)} "
                 "(it matches the model at their default values); write the symbols, so that the "
                 "answer holds for any parameter values.")

@@ -759,9 +759,17 @@ class Reference:
 
         # the same complex-step linearizer as course_lib.linear (one implementation)
         AB = complex_step_jacobian(xdot, base, self.q + self.rates + self.inputs)  # (2n, 2n+m, N)
-        if mutation is not None and mutation.linear == "interleaved":
+        linear = None if mutation is None else mutation.linear
+        order = None
+        if linear == "interleaved":
             order = [k for pair in zip(range(n), range(n, 2 * n), strict=False) for k in pair]
+        elif linear and linear.startswith("order:"):  # the coordinates permuted in q and q'
+            perm = [int(k) for k in linear[len("order:"):].split(",")]
+            order = perm + [n + k for k in perm]
+        if order is not None:
             AB = np.concatenate([AB[order][:, order], AB[order][:, 2 * n:]], axis=1)
+        if linear == "transposed":  # A transposed, B as it is
+            AB = np.concatenate([np.swapaxes(AB[:, :2 * n], 0, 1), AB[:, 2 * n:]], axis=1)
         return AB.reshape(2 * n * (2 * n + m), -1)
 
     # --- perturbations for "which symbols does the difference involve" -----------------------

@@ -140,6 +140,18 @@ def _link_mutations(W, model, link):
             f"with cos({angle})**2 and {J[s_ax, s_ax]} with sin({angle})**2 (and the products "
             f"{J[axis, c_ax]} with cos, {J[axis, s_ax]} with sin).",
             "inertia_tensor", subs=subs))
+    in_M = [s for s in sorted(J.free_symbols, key=lambda s: s.name) if W.in_mass_matrix(s)]
+    for a in range(3):
+        if not W.in_mass_matrix(moments[a]) or in_M == [moments[a]]:
+            continue  # the link's only inertia in M: that is no_inertia[i]
+        out.append(Mutation(
+            f"inertia_moment_missing[{i},{_AXES[a] * 2}]",
+            f"the moment of inertia {moments[a]} of {W.link(i)} about {names[a]} is missing "
+            f"({moments[a]} = 0)",
+            f"{W.Link(i)}'s angular velocity has a component about {names[a]}, so its rotational "
+            f"energy omega^T J omega / 2 includes {moments[a]} times that component squared, "
+            f"over 2 ({moments[a]} appears in {W.entries_with([moments[a]])}).",
+            "inertia_tensor", subs={moments[a]: 0}))
     for a, b in ((0, 1), (0, 2), (1, 2)):
         if not (W.in_mass_matrix(moments[a]) or W.in_mass_matrix(moments[b])):
             continue
@@ -156,11 +168,18 @@ def _link_mutations(W, model, link):
     return out
 
 
-def _motor_mutations(model):
+def _motor_mutations(W, model):
     roles = getattr(model, "parameters_with_role", None)
     motor = roles("motor") if roles is not None else []
     out = []
     for par in motor:
+        if "inertia" in (par.description or "") and W.in_mass_matrix(par.symbol):
+            out.append(Mutation(
+                "rotor_inertia_missing", f"the inertia {par.symbol} of the motor's rotor is "
+                                         f"missing ({par.symbol} = 0)",
+                f"The rotor turns with the arm, so its kinetic energy ({par.symbol} times the "
+                f"square of its rate, over 2) is part of T: {par.symbol} ({par.description}) "
+                f"appears in {W.entries_with([par.symbol])}.", "motor", subs={par.symbol: 0}))
         if "back-emf" in (par.description or ""):
             out.append(Mutation(
                 "back_emf_missing", f"the motor's back-emf is missing ({par.symbol} = 0: the "
@@ -189,4 +208,4 @@ def spatial_mutations(W, model) -> list:
     out = []
     for link in model.links:
         out += _link_mutations(W, model, link)
-    return out + _motor_mutations(model)
+    return out + _motor_mutations(W, model)
