@@ -208,7 +208,7 @@ def judge_coriolis(kind, answer, ref, opts, meta):
         # first the mistakes of forming C itself, told on the matrix; then the models whose
         # C q' the answer's is
         Cc = christoffel(ref, ref.env)
-        full, _ = find_matches(C, C_mag, Cc, np.abs(Cc), _coriolis_forms(ref))
+        full, _ = find_matches(C, C_mag, Cc, np.abs(Cc), _coriolis_forms(ref), report={})
         if full:
             diagnosis = describe_full(kind.label, "coriolis", full, details)
         else:
@@ -222,10 +222,10 @@ def _diagnose_vector(label, name, ref, S, S_mag, R, R_mag, ok, details, *, label
                      candidates=None):
     """A mutation matching the whole answer, one matching some entries, or entry notes."""
     pool = candidates if candidates is not None else mutation_candidates(ref, name)
-    full, partial = find_matches(S, S_mag, R, R_mag, pool, wrong=~ok)
-    if not full and candidates is None:
+    full, partial = find_matches(S, S_mag, R, R_mag, pool, wrong=~ok, report=details)
+    if not full and candidates is None and "ambiguous" not in details:
         full, _ = find_matches(S, S_mag, R, R_mag, mutation_candidates(ref, name, pairs=True),
-                               wrong=~ok)
+                               wrong=~ok, report=details)
     if full:
         return describe_full(label, name, full, details)
     texts = []

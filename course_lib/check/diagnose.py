@@ -24,7 +24,8 @@ Candidates whose values coincide with the best one's are indistinguishable by th
 they are named together ("cannot be told apart"). The best candidate ``c`` is named when
 ``e_c <= 1`` and every other candidate has ``e_i >= max(MARGIN * e_c, SEPARATION)``: at least
 :data:`MARGIN` times further from the answer and, for a number judged with the check's own
-tolerance, at least :data:`SEPARATION` tolerances away. Otherwise no cause is named and the
+tolerance, at least :data:`SEPARATION` tolerances away (for symbolic answers, matched at
+:data:`MATCH_RTOL`, one tolerance: ``e_i > 1``). Otherwise no cause is named and the
 message says only how the answer differs (:func:`number_match`, :func:`find_matches`).
 
 A candidate that would change a quantity whose own check passed in this notebook is not a
@@ -40,7 +41,7 @@ import numpy as np
 
 __all__ = ["entry_label", "join", "factor_text", "find_matches", "rank", "entry_notes", "involved_names",
            "mutation_candidates", "transform_candidates", "describe_full", "describe_match",
-           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match",
+           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match", "clear_margin",
            "vouched", "admissible"]
 
 #: Relative tolerance for matching an answer with a mutated model.
@@ -128,8 +129,27 @@ def _close(a, a_scale, b, b_scale, rtol, atol=1e-10):
     return good.all(axis=-1)
 
 
+def _ratio(a, a_scale, b, b_scale, rtol, atol=1e-10) -> float:
+    """The largest ``|a - b| / tolerance`` over every entry and point (both undefined: 0)."""
+    with np.errstate(all="ignore"):
+        diff = np.abs(a - b)
+        tol = atol + rtol * np.maximum(a_scale, b_scale)
+        r = np.where(~np.isfinite(a) & ~np.isfinite(b), 0.0, diff / tol)
+    r = np.where(np.isnan(r), np.inf, r)
+    return float(r.max()) if r.size else 0.0
+
+
+def clear_margin(matched, others, *, separation=1.0) -> bool:
+    """The margin rule on normalised errors: ``matched`` (those of the candidates named
+    together, each <= 1) against ``others`` (every other candidate's)."""
+    if not matched:
+        return False
+    need = max(MARGIN * max(matched), separation)
+    return all(r >= need for r in others)
+
+
 def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH_RTOL,
-                 wrong=None, up_to_constant=None):
+                 wrong=None, up_to_constant=None, report=None):
     """Mutations whose values agree with the answer.
 
     Parameters
@@ -144,16 +164,21 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         Entries where the answer differs from the reference (for partial matches).
     up_to_constant : callable, optional
         ``f(values) -> values`` removing what a check accepts anyway (a constant offset of V).
+    report : dict, optional
+        Gets ``"ambiguous"``: the keys of the matches and of the candidates inside the margin,
+        when the margin rule (module docstring) names none.
 
     Returns
     -------
     full : list of Mutation
         The mutations agreeing in every entry, in priority order (several when the quantity
-        cannot tell them apart, e.g. a forcing without its Coriolis terms).
+        cannot tell them apart, e.g. a forcing without its Coriolis terms); empty when another
+        candidate lies inside the margin.
     partial : list of (Mutation, ndarray of bool (E,))
         Mutations agreeing with some wrong entries (only when no full match), best first.
     """
     partial, full = [], []
+    full_r, other_r = [], []
     wrong = np.ones(student.shape[0], bool) if wrong is None else wrong
     s = student if up_to_constant is None else up_to_constant(student)
     for mutation, values in candidates:
@@ -164,7 +189,9 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         ok = _close(s, s_scale, v, scale, rtol)
         if ok.all():
             full.append(mutation)
+            full_r.append(_ratio(s, s_scale, v, scale, rtol))
             continue
+        other_r.append((_ratio(s, s_scale, v, scale, rtol), mutation.key))
         if full:
             continue
         changes = ~_close(v, scale, reference if up_to_constant is None else
@@ -175,7 +202,12 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         if explained.any() and not (changes & ~wrong).any():
             partial.append((mutation, explained))
     if full:
-        return full, []
+        if clear_margin(full_r, [r for r, _ in other_r]):
+            return full, []
+        if report is not None:
+            need = max(MARGIN * max(full_r), 1.0)
+            report["ambiguous"] = [m.key for m in full] + [k for r, k in other_r if r < need]
+        return [], []
     partial.sort(key=lambda item: -int(item[1].sum()))
     return [], partial
 

@@ -26,8 +26,8 @@ import sympy as sp
 
 from ..models.mutations import Mutation
 from .compare import close, compile_answer
-from .diagnose import (admissible, describe_full, describe_match, entry_notes, join,
-                       mutation_candidates)
+from .diagnose import (MARGIN, SEPARATION, admissible, clear_margin, describe_full,
+                       describe_match, entry_notes, join, mutation_candidates)
 from .evaluate import split, stack
 from .normalize import AnswerError, Table, as_square, as_vector, check_names, residual, to_table
 from .result import make_result as _result
@@ -185,24 +185,37 @@ def _convention(A, ref):
             "configuration, the same set of equations")
 
 
+def _residual_ratio(A, b, acc, scale, rtol):
+    """The largest residual of the rows at accelerations ``acc``, in tolerances."""
+    res = np.abs(b + np.einsum("ijn,jn->in", A, acc))
+    return float((res / (1e-10 + rtol * scale)).max())
+
+
 def _diagnose_equations(kind, ref, A, b, row_scale, consistent, details):
     label = kind.label
     best = None
     for pairs in (False, True):
-        full = []
+        full, full_r, other_r = [], [], []
         for mutation, acc in mutation_candidates(ref, "equations", pairs=pairs):
             if acc is None or not np.isfinite(acc).all():
                 continue
-            ok = _rows_consistent(A, b, acc, row_scale * (1 + np.abs(acc).max(axis=0)),
-                                  _EQ_MATCH_RTOL)
+            scale = row_scale * (1 + np.abs(acc).max(axis=0))
+            ok = _rows_consistent(A, b, acc, scale, _EQ_MATCH_RTOL)
+            ratio = _residual_ratio(A, b, acc, scale, _EQ_MATCH_RTOL)
             if ok.all():
                 full.append(mutation)
+                full_r.append(ratio)
                 continue
+            other_r.append((ratio, mutation.key))
             gain = ok & ~consistent
             if gain.any() and (best is None or gain.sum() > best[1].sum()):
                 best = (mutation, gain)
         if full:
-            return describe_full(label, "equations", full, details)
+            if clear_margin(full_r, [r for r, _ in other_r]):
+                return describe_full(label, "equations", full, details)
+            details["ambiguous"] = [m.key for m in full] + [
+                k for r, k in other_r if r < max(MARGIN * max(full_r), 1.0)]
+            return None  # another candidate as close: no cause named (the message says where)
         if best is not None:
             break
     if best is not None:
@@ -389,22 +402,31 @@ def _diagnose_linear(ref, S, S_mag, R, ok, equilibrium, inputs0, numeric, rtol, 
     best = None
     for pairs in (False, True):
         pool = muts if not pairs else ref.pairs("linearization", muts)
-        full = []
+        full, full_r, other_r = [], [], []
         for mutation in pool:
             V = ref.linearization(equilibrium, inputs0, mutation, at_defaults=numeric)
             if V is None or V.shape != S.shape or not np.isfinite(V).all():
                 continue
-            good, _ = close(V, np.maximum(np.abs(V), scale_floor), S, S_mag,
-                            rtol=max(rtol, 1e-7), atol=1e-10)
+            good, ratio = close(V, np.maximum(np.abs(V), scale_floor), S, S_mag,
+                                rtol=max(rtol, 1e-7), atol=1e-10)
             if good.all():
                 full.append(mutation)
+                full_r.append(float(ratio.max()))
                 continue
+            other_r.append((float(ratio.max()), mutation.key))
             changes = ~close(V, np.abs(V) + scale_floor, R, np.abs(R), rtol=1e-7)[0]
             gain = good & ~ok & changes
             if gain.any() and (best is None or gain.sum() > best[1].sum()):
                 best = (mutation, gain)
         if full:
-            return describe_full("linearization", "linearization", full, details)
+            # numbers are judged with the check's own tolerance: SEPARATION of them
+            if clear_margin(full_r, [r for r, _ in other_r],
+                            separation=SEPARATION if numeric else 1.0):
+                return describe_full("linearization", "linearization", full, details)
+            details["ambiguous"] = [m.key for m in full] + [
+                k for r, k in other_r if r < max(MARGIN * max(full_r), 1.0)]
+            best = None
+            break
         if best is not None:
             break
     texts = []

@@ -263,14 +263,16 @@ def _diagnose(kind, ref, prog, shape, S, S_mag, R, R_mag, ok, opts, details, off
         compute = _mutation_values(kind, opts, offset)
         full, partial = find_matches(S, S_mag, R, R_mag,
                                      mutation_candidates(ref, kind.name, offset=offset,
-                                                         compute=compute), wrong=wrong)
-        if not full and not offset:
+                                                         compute=compute), wrong=wrong,
+                                     report=details)
+        if not full and not offset and "ambiguous" not in details:
             full, _ = find_matches(S, S_mag, R, R_mag, transform_candidates(ref, kind.name),
-                                   wrong=wrong)
-        if not full:
+                                   wrong=wrong, report=details)
+        if not full and "ambiguous" not in details:
             full, _ = find_matches(S, S_mag, R, R_mag,
                                    mutation_candidates(ref, kind.name, offset=offset, pairs=True,
-                                                       compute=compute), wrong=wrong)
+                                                       compute=compute), wrong=wrong,
+                                   report=details)
         if full:
             return describe_full(label, kind.name, full, details)
         for mutation, entries in partial[:1]:
