@@ -24,7 +24,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..models.mutations import Mutation, combine
 from .analysis import _values
-from .diagnose import describe_full
+from .diagnose import SEPARATION, admissible, clear_margin, describe_full
 from .dynamics import _equilibrium, _linear_mutations
 from .normalize import AnswerError
 from .result import make_result
@@ -138,8 +138,8 @@ def _distance(a, b):
 def _candidates(ref, equilibrium, inputs0, base):
     """``(mutation, poles)`` of the plausible wrong models, lazily: the mistakes of the
     linearization step (the other equilibria first) and every mistake of the catalogue."""
-    muts = _linear_mutations(ref, equilibrium) + [m for m in ref.catalogue()
-                                                  if "linearization" in m.kinds]
+    muts = _linear_mutations(ref, equilibrium) + admissible(
+        ref, [m for m in ref.catalogue() if "linearization" in m.kinds])
     for m in muts:
         wrong = m if base is None else combine(base, m)
         if wrong is not None:
@@ -174,16 +174,26 @@ def judge_poles(kind, answer, ref, opts, meta):
     message = f"{wrong} of your {n} poles {'is' if wrong == 1 else 'are'} not the model's."
     diagnosis = None
     if opts["diagnose"]:
-        full = []
+        full, full_r, other_r = [], [], [float(gaps.max()) / tol]  # the model's own poles too
         for mutation, poles in _candidates(ref, equilibrium, inputs0, base):
             try:
                 alt = poles()
             except (ArithmeticError, ValueError, np.linalg.LinAlgError):
                 continue
+            if not np.isfinite(alt).all():
+                continue
             alt_tol = float(opts["rtol"]) * max(np.abs(alt).max(), 1e-12)
-            if np.isfinite(alt).all() and (_distance(alt, given)[0] <= alt_tol).all():
+            ratio = float(_distance(alt, given)[0].max()) / alt_tol
+            if ratio <= 1:
                 full.append(mutation)
-        if full:
+                full_r.append(ratio)
+            else:
+                other_r.append(ratio)
+        # the margin of check.diagnose (numbers: SEPARATION tolerances); equal poles of
+        # different mistakes are told together
+        if full and clear_margin(full_r, other_r, separation=SEPARATION):
             diagnosis = describe_full("poles", "linearization", full, details)
+        elif full:
+            details["ambiguous"] = [m.key for m in full]
     return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
                        details=details)
