@@ -227,3 +227,147 @@ def test_the_permuted_state_and_the_transpose_are_named(furuta_hand):
     r = cl.check.linearization((A.T, B), model, **furuta_hand.UP)
     assert r.details["matched"] == "lin:transposed", r.diagnosis
     assert "ordered" not in r.diagnosis
+
+
+# --- the property: each mutation's answer names that mutation, or nothing ------------------------
+_PROPERTY_MODELS = {"single": lambda: cl.single_pendulum(), "double": lambda: cl.double_pendulum(),
+                    "furuta": lambda: cl.furuta_pendulum()}
+_BUILT: dict = {}
+
+
+def _model(key):
+    if key not in _BUILT:
+        _BUILT[key] = _PROPERTY_MODELS[key]()
+    return _BUILT[key]
+
+
+def _substitutions(model):
+    """The parameter-substitution mutations of the model's catalogue (an answer of each is the
+    model's expression with the substitution made, exactly as a student's would be)."""
+    from course_lib.check.reference import reference
+    ref = reference(model)
+    names = set(ref.parameters)
+    return ref, [m for m in ref.catalogue()
+                 if m.subs and not m.piece_subs and not m.transform and not m.source
+                 and set(m.subs) <= names]
+
+
+def _expression(model, kind):
+    eom = model.eom
+    return {"mass_matrix": lambda: cl.to_plain(eom.mass_matrix),
+            "kinetic_energy": lambda: cl.to_plain(model.kinetic_energy),
+            "forcing": lambda: cl.to_plain(eom.forcing)}[kind]()
+
+
+def _named(result):
+    if "matched" not in result.details:
+        return []
+    return [result.details["matched"], *result.details.get("also_matches", [])]
+
+
+def _same_values(ref, kind, a, b):
+    va, vb = ref.values(kind, a), ref.values(kind, b)
+    return va is not None and vb is not None and np.allclose(va, vb, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("key", sorted(_PROPERTY_MODELS))
+@pytest.mark.parametrize("kind", ["mass_matrix", "kinetic_energy", "forcing"])
+def test_each_mutation_names_itself_or_nothing(key, kind):
+    model = _model(key)
+    ref, mutations = _substitutions(model)
+    expr = _expression(model, kind)
+    tried = 0
+    for m in mutations:
+        if kind not in m.kinds or _same_values(ref, kind, m, None):
+            continue
+        answer = expr.xreplace({S(k): v for k, v in m.subs.items()})
+        r = getattr(cl.check, kind)(answer, model)
+        assert r.status == "fail", (m.key, r.message)
+        named = _named(r)
+        tried += 1
+        if not named:
+            continue  # nothing named: another candidate was as close
+        # what is named has the values of the answer's own mistake (the same model, told in
+        # other words when the quantity cannot tell them apart), never another
+        assert m.key in named or all(_same_values(ref, kind, m, n) for n in
+                                     [c for c in ref.catalogue() if c.key == named[0]]), \
+            (m.key, named, r.diagnosis)
+    assert tried >= 3
+
+
+@pytest.mark.parametrize("key, options", [
+    ("single", {"name": "period", "amplitude": 1.0}),
+    ("single", {"name": "period", "parameters": {"I": 0.0}}),
+    ("double", {"name": "period"}),
+    ("double", {"name": "period", "parameters": {"I1": 0.0, "I2": 0.0}}),
+])
+def test_numbers_name_their_mistake_or_nothing(key, options):
+    from course_lib.check.analysis import alternatives
+    from course_lib.check.diagnose import SEPARATION
+    model = _model(key)
+    ref, _ = _substitutions(model)
+    spec = resolve(options)
+    found = [(k, v) for k, _, v in alternatives(ref, spec) if v is not None]
+    expected = quantity_value(model, spec)
+    rtol = spec.rtol
+    named_any = 0
+    for k, v in found:
+        if abs(v - expected) <= rtol * abs(expected):
+            continue  # a "mistake" that changes nothing here
+        r = cl.check.quantity(v, model, **options)
+        assert r.status == "fail"
+        if "matched" not in r.details:
+            # nothing named: some other candidate (or the model's value) lies inside the margin
+            others = [abs(v - w) / (rtol * abs(w)) for kk, w in found
+                      if abs(w - v) > 1e-9 * abs(v)]
+            others.append(abs(v - expected) / (rtol * abs(expected)))
+            assert min(others) < SEPARATION, (k, r.details)
+            continue
+        named_any += 1
+        named = r.details["matched"]
+        w = dict(found)[named]
+        assert abs(w - v) <= 1e-9 * abs(v), (k, named, v, w)      # the same value: a tie
+        # and every other candidate is outside the margin
+        for kk, ww in found:
+            if abs(ww - v) > 1e-9 * abs(v):
+                assert abs(v - ww) / (rtol * abs(ww)) >= SEPARATION, (k, kk)
+    assert named_any >= 2
+
+
+@pytest.mark.parametrize("key", ["single", "double"])
+def test_a_passed_quantity_is_never_blamed_later(key):
+    from course_lib.check.reference import reference
+    model = _model(key)
+    ref, mutations = _substitutions(model)
+    V = cl.to_plain(model.potential_energy)
+    T = cl.to_plain(model.kinetic_energy)
+    forcing = cl.to_plain(model.eom.forcing)
+    by_key = {c.key: c for c in ref.catalogue()}
+
+    def changes(kind, k):
+        c = by_key.get(k)
+        if c is None or kind not in c.kinds:
+            return False
+        if kind == "potential_energy":
+            a, b = ref.offset_values(kind, c), ref.offset_values(kind)
+        else:
+            a, b = ref.values(kind, c), ref.values(kind)
+        return a is not None and not np.allclose(a, b, rtol=1e-9, atol=1e-12)
+    blamed_before = 0
+    for m in mutations:
+        if "forcing" not in m.kinds or _same_values(ref, "forcing", m, None):
+            continue
+        answer = forcing.xreplace({S(k): v for k, v in m.subs.items()})
+        clear()
+        before = _named(cl.check.forcing(answer, model))
+        blamed_before += any(changes("potential_energy", k) or changes("kinetic_energy", k)
+                             for k in before)
+        assert cl.check.potential_energy(V, model, question="V").status == "pass"
+        assert cl.check.kinetic_energy(T, model, question="T").status == "pass"
+        r = cl.check.forcing(answer, model, question="forcing")
+        assert r.status == "fail"
+        for k in _named(r):
+            assert not changes("potential_energy", k), (m.key, k, r.diagnosis)
+            assert not changes("kinetic_energy", k), (m.key, k, r.diagnosis)
+    assert blamed_before >= 2   # without the passed checks, T and V would have been blamed
+    assert reference(model) is ref
