@@ -371,3 +371,9 @@ def test_a_passed_quantity_is_never_blamed_later(key):
             assert not changes("kinetic_energy", k), (m.key, k, r.diagnosis)
     assert blamed_before >= 2   # without the passed checks, T and V would have been blamed
     assert reference(model) is ref
+
+
+def test_a_quantity_checked_again_is_diagnosed_again(single):
+    assert cl.check.potential_energy(V1, single, question="V").status == "pass"
+    r = cl.check.potential_energy(-cl.to_plain(V1), single, question="V_again")
+    assert r.details["matched"] == "gravity_sign", r.diagnosis

@@ -654,7 +654,9 @@ def verdict(kind, answer, spec, *, diagnose=True, passed=None, **options):
         except Exception as err:  # noqa: BLE001
             raise AnswerError("invalid", f"the model of this question cannot be built ({err}); "
                                          "this is a problem in the question itself.") from None
-        with vouched(vouched_kinds(passed, model) if diagnose else ()):
+        # a quantity checked again vouches no more for itself (the answer may have changed)
+        kinds = [k for k in vouched_kinds(passed, model) if k != kind] if diagnose else ()
+        with vouched(kinds):
             return entry.judge(entry, answer, reference(model), opts, meta)
     except AnswerError as err:
         return make_result(err.status, err.message, meta)
