@@ -130,13 +130,28 @@ def judge_mass_matrix(kind, answer, ref, opts, meta):
             candidates.append((mistake.key, f"Your mass matrix matches the one built with "
                                             f"{mistake.title}. {mistake.explanation}",
                                reference_at(swapped=True)))
-        for key, text, alt in candidates:
-            if close(alt).all():
-                details["matched"] = key
-                diagnosis = text
-                break
+        diagnosis = _with_margin(S, R, candidates, tol * scale + 1e-15, details)
     return make_result("fail", message, meta, wrong=wrong, diagnosis=diagnosis,
                        details=details)
+
+
+def _with_margin(S, R, candidates, tol, details):
+    """The text of the first candidate ``(key, text, matrix)`` the numbers match, named with
+    the margin of :mod:`course_lib.check.diagnose` (the model's matrix a candidate too)."""
+    from .diagnose import SEPARATION, clear_margin
+
+    def ratio(X):
+        return float(np.abs(S - X).max() / tol)
+    rated = [(key, text, ratio(alt)) for key, text, alt in candidates if alt is not None]
+    matched = [(key, text, r) for key, text, r in rated if r <= 1]
+    if not matched:
+        return None
+    others = [r for key, _, r in rated if r > 1] + [ratio(R)]
+    if not clear_margin([r for _, _, r in matched], others, separation=SEPARATION):
+        details["ambiguous"] = [key for key, _, _ in matched]
+        return None
+    details["matched"] = matched[0][0]
+    return matched[0][1]
 
 
 # --- the angle of a parallel singularity ---------------------------------------------------
