@@ -377,3 +377,13 @@ def test_a_quantity_checked_again_is_diagnosed_again(single):
     assert cl.check.potential_energy(V1, single, question="V").status == "pass"
     r = cl.check.potential_energy(-cl.to_plain(V1), single, question="V_again")
     assert r.details["matched"] == "gravity_sign", r.diagnosis
+
+
+def test_a_number_is_not_vouched_for_by_a_passed_t(single):
+    # stage 01 asks for the period of the faulty point-mass model after T passed: a number
+    # from a simulation may come from another model than the student's own T
+    assert cl.check.kinetic_energy(T1, single, question="T").status == "pass"
+    amp = float(np.radians(60))
+    point = _period(single, amplitude=amp, parameters={"I": 0.0})
+    r = cl.check.quantity(point, single, name="period", amplitude=amp, question="period")
+    assert r.details.get("matched") == "no_inertia[1]", r.diagnosis

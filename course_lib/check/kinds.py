@@ -37,7 +37,7 @@ from .normalize import AnswerError, is_unanswered
 from .questions import judge_entries
 from .reference import reference
 from .diagnose import vouched
-from .registry import passed_quantities, record
+from .registry import VOUCHED_FOR, passed_quantities, record
 from .result import LABELS, make_result
 
 __all__ = ["Kind", "KINDS", "verdict", "model_spec", "model_from_spec", "PUBLIC", "COMMON"]
@@ -599,7 +599,9 @@ def vouched_kinds(passed, model):
         kind = item.get("kind")
         try:
             other = item.get("model")
-            same = other == mine or _same_quantity(kind, model_from_spec(other), model)
+            # a model built in the notebook (no builder) is nobody's record but its own
+            same = other.get("builder") is not None and (
+                other == mine or _same_quantity(kind, model_from_spec(other), model))
         except Exception:  # noqa: BLE001 - a record the grader cannot rebuild
             same = False
         if same and kind not in out:
@@ -655,7 +657,8 @@ def verdict(kind, answer, spec, *, diagnose=True, passed=None, **options):
             raise AnswerError("invalid", f"the model of this question cannot be built ({err}); "
                                          "this is a problem in the question itself.") from None
         # a quantity checked again vouches no more for itself (the answer may have changed)
-        kinds = [k for k in vouched_kinds(passed, model) if k != kind] if diagnose else ()
+        kinds = [k for k in vouched_kinds(passed, model) if k != kind] \
+            if diagnose and kind in VOUCHED_FOR else ()
         with vouched(kinds):
             return entry.judge(entry, answer, reference(model), opts, meta)
     except AnswerError as err:

@@ -26,7 +26,7 @@ diagnosis it records is the one the student saw.
 """
 from __future__ import annotations
 
-__all__ = ["REGISTRY", "record", "clear", "passed_quantities", "VOUCHING"]
+__all__ = ["REGISTRY", "record", "clear", "passed_quantities", "VOUCHING", "VOUCHED_FOR"]
 
 #: The records of the checks run with a question id, in the order first run.
 REGISTRY: list = []
@@ -69,6 +69,12 @@ def clear():
 
 #: The kinds whose pass vouches for a quantity that later answers are derived from.
 VOUCHING = ("kinetic_energy", "potential_energy", "mass_matrix", "gravity", "forcing")
+#: The kinds whose answers are derived from those quantities (symbolically, in the notebook);
+#: a number from a simulation or a formula (a period, poles, a gain) may come from another
+#: model than the student's own T and V, so nothing is vouched for it.
+VOUCHED_FOR = ("equations", "forcing", "mass_matrix", "gravity", "coriolis", "linearization",
+               "kinetic_energy", "potential_energy", "augmented_mass_matrix",
+               "reduced_mass_matrix", "crank_torque")
 
 
 def passed_quantities(records=None, *, exclude=None) -> list:
