@@ -15,17 +15,93 @@ Two sources of explanation, tried in order:
 
 Everything here works on arrays of values; nothing is symbolic, so a diagnosis costs about as
 much as the check itself.
+
+**The margin rule.** A cause is named only when the answer matches it clearly better than every
+other candidate (the other mistakes and, for a number, the model's own value). Each candidate
+``i`` has a normalised error ``e_i``: the largest ``|answer - candidate| / tolerance`` over the
+entries and sample points (``tolerance = atol + rtol * scale``; ``e_i <= 1`` is a match).
+Candidates whose values coincide with the best one's are indistinguishable by this quantity:
+they are named together ("cannot be told apart"). The best candidate ``c`` is named when
+``e_c <= 1`` and every other candidate has ``e_i >= max(MARGIN * e_c, SEPARATION)``: at least
+:data:`MARGIN` times further from the answer and, for a number judged with the check's own
+tolerance, at least :data:`SEPARATION` tolerances away (for symbolic answers, matched at
+:data:`MATCH_RTOL`, one tolerance: ``e_i > 1``). Otherwise no cause is named and the
+message says only how the answer differs (:func:`number_match`, :func:`find_matches`).
+
+A candidate that would change a quantity whose own check passed in this notebook is not a
+candidate at all (:func:`course_lib.check.registry.passed_quantities`): the student's right V
+is not blamed for a sign in their equations.
 """
 from __future__ import annotations
+
+import contextvars
+from contextlib import contextmanager
 
 import numpy as np
 
 __all__ = ["entry_label", "join", "factor_text", "find_matches", "rank", "entry_notes", "involved_names",
            "mutation_candidates", "transform_candidates", "describe_full", "describe_match",
-           "MATCH_RTOL", "PRIORITY"]
+           "MATCH_RTOL", "PRIORITY", "MARGIN", "SEPARATION", "number_match", "clear_margin",
+           "vouched", "admissible"]
 
 #: Relative tolerance for matching an answer with a mutated model.
 MATCH_RTOL = 1e-7
+#: How many times further from the answer than the named candidate every other one must be.
+MARGIN = 10.0
+#: For numbers: how many check tolerances every other candidate must be from the answer.
+SEPARATION = 2.0
+#: Values of two candidates that agree to this relative precision are the same value.
+_TIE_RTOL = 1e-9
+
+
+def number_match(value, candidates, *, rtol, atol=0.0, expected=None):
+    """Which candidate value a number matches with the margin of the module docstring.
+
+    Parameters
+    ----------
+    value : float
+        The answer.
+    candidates : sequence of float or None
+        The values of the candidate mistakes, in priority order (None: not computable).
+    rtol, atol : float
+        The check's tolerance.
+    expected : float, optional
+        The model's own value (a candidate too: an answer near it names no mistake).
+
+    Returns
+    -------
+    named : int or None
+        Index of the candidate to name (the first of those with the same value).
+    close : list of int
+        The candidates within the margin (the named one and its equals, or the ambiguous ones).
+
+    Examples
+    --------
+    >>> number_match(1.0, [1.0, 1.5], rtol=1e-3)
+    (0, [0])
+    >>> number_match(1.0, [1.0, 1.0006], rtol=1e-3)   # 0.06 % apart: a coincidence
+    (None, [0, 1])
+    >>> number_match(1.0, [1.04], rtol=0.05, expected=1.136)   # 9 % apart, 5 % tolerance
+    (None, [0])
+    """
+    vals = np.array([np.nan if c is None else float(c) for c in candidates], dtype=float)
+    if not vals.size or not np.isfinite(vals).any():
+        return None, []
+    with np.errstate(all="ignore"):
+        err = np.abs(value - vals) / (rtol * np.abs(vals) + atol + 1e-300)
+    err = np.where(np.isfinite(err), err, np.inf)
+    best = int(np.argmin(err))
+    if not err[best] <= 1.0:
+        return None, []
+    same = np.abs(vals - vals[best]) <= _TIE_RTOL * np.abs(vals[best]) + 1e-15
+    need = max(MARGIN * err[best], SEPARATION)
+    others = [float(e) for e, s in zip(err, same, strict=True) if not s]
+    if expected is not None:
+        others.append(abs(value - expected) / (rtol * abs(expected) + atol + 1e-300))
+    ties = [int(i) for i in np.flatnonzero(same)]
+    if all(e >= need for e in others):
+        return ties[0], ties
+    return None, sorted(set(ties) | {int(i) for i in np.flatnonzero(err < need)})
 
 
 def join(items, word="and") -> str:
@@ -53,8 +129,27 @@ def _close(a, a_scale, b, b_scale, rtol, atol=1e-10):
     return good.all(axis=-1)
 
 
+def _ratio(a, a_scale, b, b_scale, rtol, atol=1e-10) -> float:
+    """The largest ``|a - b| / tolerance`` over every entry and point (both undefined: 0)."""
+    with np.errstate(all="ignore"):
+        diff = np.abs(a - b)
+        tol = atol + rtol * np.maximum(a_scale, b_scale)
+        r = np.where(~np.isfinite(a) & ~np.isfinite(b), 0.0, diff / tol)
+    r = np.where(np.isnan(r), np.inf, r)
+    return float(r.max()) if r.size else 0.0
+
+
+def clear_margin(matched, others, *, separation=1.0) -> bool:
+    """The margin rule on normalised errors: ``matched`` (those of the candidates named
+    together, each <= 1) against ``others`` (every other candidate's)."""
+    if not matched:
+        return False
+    need = max(MARGIN * max(matched), separation)
+    return all(r >= need for r in others)
+
+
 def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH_RTOL,
-                 wrong=None, up_to_constant=None):
+                 wrong=None, up_to_constant=None, report=None):
     """Mutations whose values agree with the answer.
 
     Parameters
@@ -69,16 +164,21 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         Entries where the answer differs from the reference (for partial matches).
     up_to_constant : callable, optional
         ``f(values) -> values`` removing what a check accepts anyway (a constant offset of V).
+    report : dict, optional
+        Gets ``"ambiguous"``: the keys of the matches and of the candidates inside the margin,
+        when the margin rule (module docstring) names none.
 
     Returns
     -------
     full : list of Mutation
         The mutations agreeing in every entry, in priority order (several when the quantity
-        cannot tell them apart, e.g. a forcing without its Coriolis terms).
+        cannot tell them apart, e.g. a forcing without its Coriolis terms); empty when another
+        candidate lies inside the margin.
     partial : list of (Mutation, ndarray of bool (E,))
         Mutations agreeing with some wrong entries (only when no full match), best first.
     """
     partial, full = [], []
+    full_r, other_r = [], []
     wrong = np.ones(student.shape[0], bool) if wrong is None else wrong
     s = student if up_to_constant is None else up_to_constant(student)
     for mutation, values in candidates:
@@ -89,7 +189,9 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         ok = _close(s, s_scale, v, scale, rtol)
         if ok.all():
             full.append(mutation)
+            full_r.append(_ratio(s, s_scale, v, scale, rtol))
             continue
+        other_r.append((_ratio(s, s_scale, v, scale, rtol), mutation.key))
         if full:
             continue
         changes = ~_close(v, scale, reference if up_to_constant is None else
@@ -100,15 +202,22 @@ def find_matches(student, s_scale, reference, r_scale, candidates, *, rtol=MATCH
         if explained.any() and not (changes & ~wrong).any():
             partial.append((mutation, explained))
     if full:
-        return full, []
+        if clear_margin(full_r, [r for r, _ in other_r]):
+            return full, []
+        if report is not None:
+            need = max(MARGIN * max(full_r), 1.0)
+            report["ambiguous"] = [m.key for m in full] + [k for r, k in other_r if r < need]
+        return [], []
     partial.sort(key=lambda item: -int(item[1].sum()))
     return [], partial
 
 
 #: For each checked quantity, the families of mistakes to name first when several match.
 PRIORITY = {
-    "forcing": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction", "trig"),
-    "equations": ("gravity", "sign", "coriolis", "small_angle", "inputs", "friction"),
+    "forcing": ("gravity", "lagrange", "sign", "coriolis", "small_angle", "inputs", "friction",
+                "trig"),
+    "equations": ("gravity", "lagrange", "sign", "coriolis", "small_angle", "inputs",
+                  "friction"),
     "potential_energy": ("gravity", "trig", "small_angle"),
     "linearization": ("equilibrium", "linear"),
 }
@@ -202,6 +311,49 @@ def involved_names(names, student_at, reference_at, base_student, base_reference
     return out
 
 
+# --- what the notebook already vouches for ------------------------------------------------------
+_VOUCHED = contextvars.ContextVar("course_lib_vouched", default=())
+
+
+@contextmanager
+def vouched(kinds):
+    """Within the block, mutations that change one of the quantities ``kinds`` (whose checks
+    passed in this notebook, for this model) are no candidates (:func:`admissible`)."""
+    token = _VOUCHED.set(tuple(kinds))
+    try:
+        yield
+    finally:
+        _VOUCHED.reset(token)
+
+
+def admissible(ref, mutations):
+    """``mutations`` without those that change a quantity the notebook vouches for."""
+    kinds = _VOUCHED.get()
+    mutations = list(mutations)
+    if not kinds:
+        return mutations
+    return [m for m in mutations if not any(
+        k in m.kinds and ref.memo(("changes vouched", k, m.key), lambda k=k, m=m: _changes(ref, k, m))
+        for k in kinds)]
+
+
+def _changes(ref, kind, mutation) -> bool:
+    """Whether ``mutation`` changes the values of ``kind`` (V up to a constant)."""
+    try:
+        with np.errstate(all="ignore"):
+            if kind == "potential_energy":
+                a, b = ref.offset_values(kind, mutation), ref.offset_values(kind)
+            else:
+                a, b = ref.values(kind, mutation), ref.values(kind)
+            scale = np.abs(ref.magnitudes(kind))
+    except Exception:  # noqa: BLE001 - a quantity the model does not have: vouches for nothing
+        return False
+    if a is None or b is None or a.shape != b.shape or not np.isfinite(a).all():
+        return False
+    scale = np.maximum(np.broadcast_to(scale, b.shape), np.abs(a))
+    return not _close(a, scale, b, scale, 1e-9).all()
+
+
 # --- the mutations of a reference, and how a match is told ------------------------------------
 def mutation_candidates(ref, kind, *, offset=False, pairs=False, compute=None):
     """(mutation, values) in priority order, lazily.
@@ -209,8 +361,9 @@ def mutation_candidates(ref, kind, *, offset=False, pairs=False, compute=None):
     ``offset``: values minus their values at resampled coordinates (a constant of V cancels);
     ``pairs``: the pairs of combinable mistakes instead of the single ones; ``compute``:
     ``f(ref, mutation) -> values`` for a quantity that is not one of the reference's own.
+    Mutations that change a quantity vouched for (:func:`vouched`) are left out.
     """
-    muts = [m for m in ref.catalogue() if kind in m.kinds]
+    muts = admissible(ref, [m for m in ref.catalogue() if kind in m.kinds])
     if pairs:
         muts = ref.pairs(kind, muts)
     if compute is None and not offset:  # once per kind: later checks find the values cached

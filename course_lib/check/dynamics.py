@@ -26,7 +26,8 @@ import sympy as sp
 
 from ..models.mutations import Mutation
 from .compare import close, compile_answer
-from .diagnose import describe_full, describe_match, entry_notes, join, mutation_candidates
+from .diagnose import (MARGIN, SEPARATION, admissible, clear_margin, describe_full,
+                       describe_match, entry_notes, join, mutation_candidates)
 from .evaluate import split, stack
 from .normalize import AnswerError, Table, as_square, as_vector, check_names, residual, to_table
 from .result import make_result as _result
@@ -184,24 +185,37 @@ def _convention(A, ref):
             "configuration, the same set of equations")
 
 
+def _residual_ratio(A, b, acc, scale, rtol):
+    """The largest residual of the rows at accelerations ``acc``, in tolerances."""
+    res = np.abs(b + np.einsum("ijn,jn->in", A, acc))
+    return float((res / (1e-10 + rtol * scale)).max())
+
+
 def _diagnose_equations(kind, ref, A, b, row_scale, consistent, details):
     label = kind.label
     best = None
     for pairs in (False, True):
-        full = []
+        full, full_r, other_r = [], [], []
         for mutation, acc in mutation_candidates(ref, "equations", pairs=pairs):
             if acc is None or not np.isfinite(acc).all():
                 continue
-            ok = _rows_consistent(A, b, acc, row_scale * (1 + np.abs(acc).max(axis=0)),
-                                  _EQ_MATCH_RTOL)
+            scale = row_scale * (1 + np.abs(acc).max(axis=0))
+            ok = _rows_consistent(A, b, acc, scale, _EQ_MATCH_RTOL)
+            ratio = _residual_ratio(A, b, acc, scale, _EQ_MATCH_RTOL)
             if ok.all():
                 full.append(mutation)
+                full_r.append(ratio)
                 continue
+            other_r.append((ratio, mutation.key))
             gain = ok & ~consistent
             if gain.any() and (best is None or gain.sum() > best[1].sum()):
                 best = (mutation, gain)
         if full:
-            return describe_full(label, "equations", full, details)
+            if clear_margin(full_r, [r for r, _ in other_r]):
+                return describe_full(label, "equations", full, details)
+            details["ambiguous"] = [m.key for m in full] + [
+                k for r, k in other_r if r < max(MARGIN * max(full_r), 1.0)]
+            return None  # another candidate as close: no cause named (the message says where)
         if best is not None:
             break
     if best is not None:
@@ -269,6 +283,19 @@ def _make_linear_mutations(ref, equilibrium):
                             f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
                             f"{', '.join(ref.rates)}).", "linear", kinds=kinds,
                             linear="interleaved"))
+    out.append(Mutation("lin:transposed", "A is transposed (A[j, i] where A[i, j] belongs)",
+                        "Row i of A is the equation of the rate of state i, column j multiplies "
+                        "state j: A[i, j] = d(x_i')/d(x_j).", "linear", kinds=kinds,
+                        linear="transposed"))
+    for perm in itertools.permutations(range(ref.n)):
+        if list(perm) == list(range(ref.n)) or ref.n > 3:
+            continue
+        state = [ref.q[k] for k in perm] + [ref.rates[k] for k in perm]
+        out.append(Mutation(f"lin:order[{','.join(map(str, perm))}]",
+                            f"the state is ordered ({', '.join(state)})",
+                            f"The course's state is x = [q, q'] = ({', '.join(ref.q)}, "
+                            f"{', '.join(ref.rates)}), in the order of the model's coordinates.",
+                            "linear", kinds=kinds, linear="order:" + ",".join(map(str, perm))))
     here = ", ".join(f"{q} = {_angle_text(v)}" for q, v in zip(ref.q, equilibrium, strict=False))
     for r in range(1, len(ref.angles) + 1):
         for subset in itertools.combinations(ref.angles, r):
@@ -370,27 +397,36 @@ def _is_equilibrium(ref, equilibrium, inputs0):
 
 def _diagnose_linear(ref, S, S_mag, R, ok, equilibrium, inputs0, numeric, rtol, details, label):
     muts = _linear_mutations(ref, equilibrium)
-    muts += [m for m in ref.catalogue() if "linearization" in m.kinds]
+    muts += admissible(ref, [m for m in ref.catalogue() if "linearization" in m.kinds])
     scale_floor = np.abs(R).max() * 1e-9
     best = None
     for pairs in (False, True):
         pool = muts if not pairs else ref.pairs("linearization", muts)
-        full = []
+        full, full_r, other_r = [], [], []
         for mutation in pool:
             V = ref.linearization(equilibrium, inputs0, mutation, at_defaults=numeric)
             if V is None or V.shape != S.shape or not np.isfinite(V).all():
                 continue
-            good, _ = close(V, np.maximum(np.abs(V), scale_floor), S, S_mag,
-                            rtol=max(rtol, 1e-7), atol=1e-10)
+            good, ratio = close(V, np.maximum(np.abs(V), scale_floor), S, S_mag,
+                                rtol=max(rtol, 1e-7), atol=1e-10)
             if good.all():
                 full.append(mutation)
+                full_r.append(float(ratio.max()))
                 continue
+            other_r.append((float(ratio.max()), mutation.key))
             changes = ~close(V, np.abs(V) + scale_floor, R, np.abs(R), rtol=1e-7)[0]
             gain = good & ~ok & changes
             if gain.any() and (best is None or gain.sum() > best[1].sum()):
                 best = (mutation, gain)
         if full:
-            return describe_full("linearization", "linearization", full, details)
+            # numbers are judged with the check's own tolerance: SEPARATION of them
+            if clear_margin(full_r, [r for r, _ in other_r],
+                            separation=SEPARATION if numeric else 1.0):
+                return describe_full("linearization", "linearization", full, details)
+            details["ambiguous"] = [m.key for m in full] + [
+                k for r, k in other_r if r < max(MARGIN * max(full_r), 1.0)]
+            best = None
+            break
         if best is not None:
             break
     texts = []
