@@ -86,10 +86,12 @@ def equations(kind, answer, ref, opts, meta):
                                      "equations of motion relate the accelerations to the "
                                      "forces.")
     base = ref.env
-    blocks = [{**base, **{a: 0 * base[a] for a in accs}}]
-    for j in range(n):
-        blocks.append({**base, **{a: 0 * base[a] + (1.0 if k == j else 0.0)
-                                  for k, a in enumerate(accs)}})
+    form = opts.get("form")
+    if form not in (None, "explicit"):
+        raise AnswerError("invalid", f"form={form!r} is not a form of the equations check: use "
+                                     "form=\"explicit\" (solved for the accelerations) or leave it "
+                                     "out; this is a problem in the question itself.")
+    blocks = _acceleration_blocks(base, accs)
     blocks.append(base)  # random accelerations: the linearity test
     values, mags = prog.run(stack(blocks))
     parts = split(values, len(blocks))
@@ -112,6 +114,16 @@ def equations(kind, answer, ref, opts, meta):
     consistent = _rows_consistent(A, b, acc_ref, row_scale, _EQ_RTOL)
     singular = _singular(A)
     if consistent.all() and not singular and not missing:
+        unsound = _unsound(prog, ref, A, details)
+        if unsound is not None:
+            message, rows = unsound
+            return _result("fail", message, meta, wrong=[(k, 0) for k in rows], details=details)
+        if form == "explicit":
+            not_solved = _not_solved(A, ref)
+            if not_solved is not None:
+                message, rows = not_solved
+                return _result("fail", message, meta, wrong=[(k, 0) for k in rows],
+                               details=details)
         convention = _convention(A, ref)
         details["convention"] = convention
         message = "correct." if convention == "as generated" else f"correct: {convention}."
@@ -133,6 +145,335 @@ def equations(kind, answer, ref, opts, meta):
         message += f" Your equations do not contain {join(missing)}."
     return _result("fail", message, meta, wrong=[(int(k), 0) for k in wrong], diagnosis=diagnosis,
                    details=details)
+
+
+def _acceleration_blocks(env, accs):
+    """``env`` at ``q'' = 0`` and at ``q'' = e_j``: the answer there gives ``A`` and ``b``."""
+    blocks = [{**env, **{a: 0 * env[a] for a in accs}}]
+    for j in range(len(accs)):
+        blocks.append({**env, **{a: 0 * env[a] + (1.0 if k == j else 0.0)
+                                 for k, a in enumerate(accs)}})
+    return blocks
+
+
+def _coefficients(prog, env, accs):
+    """``A`` (n, n, N) of the answer ``R = A q'' + b`` at ``env``."""
+    n = len(accs)
+    values = prog.run(stack(_acceleration_blocks(env, accs)), magnitudes=False)[0]
+    parts = split(values, n + 1)
+    with np.errstate(all="ignore"):
+        return np.stack([parts[1 + j] - parts[0] for j in range(n)], axis=1)
+
+
+def _combination(prog, ref, env, accs):
+    """``P = A M^-1`` (n, n, N) at ``env``: how the answer's rows combine the model's; NaN where
+    the model's M is not positive definite (a sample point of no physical body, e.g. products
+    of inertia as large as the moments: there the model's own equations may be singular)."""
+    A = _coefficients(prog, env, accs)
+    M = np.moveaxis(ref.M(env), -1, 0)
+    with np.errstate(all="ignore"):
+        sym = (M + np.swapaxes(M, 1, 2)) / 2
+        good = np.isfinite(sym).all(axis=(1, 2))
+        eig = np.full((len(M), len(M[0])), np.nan)
+        eig[good] = np.linalg.eigvalsh(sym[good])
+        physical = good & (eig.min(axis=1, initial=np.inf, where=np.isfinite(eig)) > 0)
+        Minv = np.full_like(M, np.nan)
+        Minv[physical] = np.linalg.inv(M[physical])
+        return np.einsum("ijn,njk->ikn", A, Minv), A, physical
+
+
+# --- soundness of the combination P = A M^-1 -----------------------------------------------------
+_GRID = 145            # points of a sweep along one coordinate (2.5 deg apart over a full turn)
+_ZERO = 1e-9           # |det P| below this fraction of its largest on a sweep: zero
+
+
+def _rate_names(ref, env):
+    """The rates in ``env``: the model's and, on a closed loop, the dependent angles' too."""
+    names = set(ref.rates) | {k for k in env if k.endswith("_dot") and not k.endswith("_ddot")}
+    return sorted(names & set(env))
+
+
+def _unsound(prog, ref, A, details):
+    """(message, rows) when the answer is the model's equations times a matrix ``P`` that
+    depends on the rates, inputs or time, or that is singular somewhere in the domain; else None.
+
+    Such a P keeps the equations right at the random sample points but not everywhere: at rest
+    ``q' P (...) = 0`` says nothing about ``q''``, nor does ``cos(theta) (...) = 0`` at 90 deg.
+    Sampled where the difference shows: the rest state (rates, inputs, time zero), sweeps along
+    each coordinate (a full turn in steps of 2.5 deg, through every multiple of 90 deg) from
+    the zero configuration and from sample points, and the sign of det P over all samples.
+    """
+    env = ref.env
+    accs = ref.accelerations
+    P, _, physical = _combination(prog, ref, env, accs)
+    P = P[..., physical]
+    for words, names, at in (("the rates", _rate_names(ref, env), "at rest"),
+                             ("the inputs", list(ref.inputs), "where the inputs are zero"),
+                             ("the time", ["t"], "at t = 0")):
+        names = [k for k in names if k in prog.names]
+        if not names:
+            continue
+        found = _depends_on(prog, ref, env, accs, P, names, words, at, details)
+        if found is not None:
+            return found
+    if any(k.startswith("_") for k in env):  # derived sample data (a closed loop): no sweeps
+        return _sign_change(P, ref, details)
+    return _sweeps(prog, ref, accs, physical, details) or _sign_change(P, ref, details)
+
+
+def _depends_on(prog, ref, env, accs, P, names, words, at, details):
+    zero = {**env, **{k: 0 * env[k] for k in names}}
+    P0, A0, physical = _combination(prog, ref, zero, accs)
+    P0, A0 = P0[..., physical], A0[..., physical]
+    scale = np.abs(P).max(axis=(0, 1)) + 1e-300
+    diff = np.abs(P0 - P).max(axis=1) / scale  # (rows, N)
+    rows = [int(i) for i in np.flatnonzero((~np.isfinite(diff) | (diff > 1e-7)).any(axis=1))]
+    if not rows:
+        return None
+    shown = join(names)
+    details["unsound"] = {"depends_on": words, "rows": rows}
+    if len(rows) < ref.n:
+        which = f"equation {rows[0]} is" if len(rows) == 1 else \
+            f"{join(f'equation {k}' for k in rows)} are"
+    else:
+        which = "your equation is" if ref.n == 1 else "your equations are"
+    dead = not np.isfinite(A0).all() or _singular(A0)
+    if dead:
+        consequence = (f"{at} ({', '.join(f'{k} = 0' for k in names)}) "
+                       f"{'it says' if which.endswith(' is') else 'they say'} "
+                       "nothing about the accelerations")
+    else:
+        consequence = ("the coefficients of the accelerations of an equation of motion (the "
+                       "rows of M) depend on the configuration only, and a factor with "
+                       f"{words} in it makes them depend on {'the motion' if words == 'the rates' else words}")
+    hint = (" d(T + V)/dt = 0 is the energy balance, the rates times the equation of motion, "
+            "not the equation of motion itself." if words == "the rates" else "")
+    return (f"{which} the model's multiplied by a factor that contains {words} ({shown}): "
+            f"{consequence}.{hint} Divide the factor out (write the equations from Lagrange's "
+            "d/dt(dL/dq') - dL/dq = Q, one per coordinate).", rows)
+
+
+def _det(P):
+    with np.errstate(all="ignore"):
+        return np.real(np.linalg.det(np.moveaxis(P, -1, 0)))
+
+
+def _sign_change(P, ref, details):
+    d = _det(P)
+    d = d[np.isfinite(d)]
+    if d.size and d.min() < 0 < d.max():
+        details["unsound"] = {"det_sign_change": True}
+        return ("your equations are the model's combined with coefficients whose determinant "
+                "changes sign between the sample points, so it is zero or infinite somewhere "
+                "in between: there they say nothing about the accelerations. Combine rows "
+                "only with factors that are nonzero everywhere (constants, or M^-1: solved "
+                "for the accelerations).", list(range(ref.n)))
+    return None
+
+
+def _coordinate_grid(ref, q):
+    role = ref.roles.get(q, "angle")
+    if role == "angle":
+        return np.linspace(-np.pi, np.pi, _GRID), True
+    lo, hi = role if isinstance(role, tuple) else (-1.0, 1.0)
+    return np.linspace(lo, hi, _GRID), False
+
+
+def _base_points(ref, physical, bases=3):
+    """Where the sweeps start: the zero configuration at the default parameters, and the first
+    sample points of a physical M."""
+    env = ref.env
+    out = [{name: np.asarray(v)[k:k + 1] for name, v in env.items()}
+           for k in np.flatnonzero(physical)[:bases]]
+    zero = {name: np.asarray(v)[:1] for name, v in env.items()}
+    for p in ref.parameters:
+        if p in zero:
+            zero[p] = np.array([ref.defaults[p]])
+    for q in ref.q:
+        role = ref.roles.get(q, "angle")
+        lo, hi = role if isinstance(role, tuple) else (-1.0, 1.0)
+        zero[q] = np.array([0.0 if lo <= 0 <= hi else (lo + hi) / 2])
+    return [zero] + out
+
+
+def _sweep_env(point, q, grid):
+    env = {name: np.repeat(v, len(grid)) for name, v in point.items()}
+    env[q] = grid.copy()
+    return env
+
+
+def _sweeps(prog, ref, accs, physical, details):
+    """Sweep each coordinate from a few base points; the first place where det P is zero or
+    changes sign (or is not finite), said in the coordinate's unit."""
+    lines = [(point, q) for point in _base_points(ref, physical) for q in ref.q]
+    envs = []
+    for point, q in lines:
+        grid, _ = _coordinate_grid(ref, q)
+        envs.append(_sweep_env(point, q, grid))
+    P, A, physical = _combination(prog, ref, stack(envs), accs)
+    d_all = split(_det(P), len(lines))
+    A_all = split(A, len(lines))
+    ok_all = split(physical, len(lines))
+    for (point, q), d, Aline, ok in zip(lines, d_all, A_all, ok_all, strict=True):
+        if not ok.all():
+            continue  # the model's own M is singular somewhere on this line
+        grid, angle = _coordinate_grid(ref, q)
+        found = _line_zero(prog, ref, accs, point, q, grid, d)
+        if found is None:
+            continue
+        x, kind = found
+        where = _where(ref, point, q, x, angle)
+        details["unsound"] = {"coordinate": q, "at": float(x), "kind": kind}
+        rows = _dead_rows(prog, ref, accs, point, q, x, Aline) if kind == "zero" else []
+        return _vanishing_message(ref, rows, where, kind), rows or list(range(ref.n))
+    return None
+
+
+def _line_zero(prog, ref, accs, point, q, grid, d):
+    """(x, "zero" | "infinite") of the first zero or pole of det P along a sweep, or None."""
+    finite = np.isfinite(d)
+    if not finite.any():
+        return None
+    if not finite.all():
+        return float(grid[np.flatnonzero(~finite)[0]]), "infinite"
+    a = np.abs(d)
+    typical = float(np.median(a))
+    if typical == 0:
+        return float(grid[np.argmin(a)]), "zero"
+    if a.max() > typical / _ZERO:
+        return float(grid[np.argmax(a)]), "infinite"
+    zero = np.flatnonzero(a <= _ZERO * typical)
+    if zero.size:
+        return float(min(grid[zero], key=_nicest)), "zero"
+    flips = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
+    if flips.size:
+        k = int(min(flips, key=lambda j: _nicest((grid[j] + grid[j + 1]) / 2)))
+        x, value = _bisect(prog, ref, accs, point, q, grid[k], grid[k + 1], d[k])
+        return x, ("zero" if abs(value) <= typical else "infinite")
+    return _near_zero(prog, ref, accs, point, q, grid, d, typical)
+
+
+def _nicest(x):
+    """The order in which to name one of several zeros: the smallest, positive first."""
+    return (round(abs(float(x)), 9), float(x) < 0)
+
+
+def _det_at(prog, ref, accs, point, q, xs):
+    P, _, _ = _combination(prog, ref, _sweep_env(point, q, np.asarray(xs, dtype=float)), accs)
+    return _det(P)
+
+
+def _bisect(prog, ref, accs, point, q, lo, hi, d_lo):
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        d_mid = _det_at(prog, ref, accs, point, q, [mid])[0]
+        if not np.isfinite(d_mid):
+            return mid, np.inf
+        if np.sign(d_mid) == np.sign(d_lo):
+            lo, d_lo = mid, d_mid
+        else:
+            hi = mid
+    return (lo + hi) / 2, d_lo
+
+
+def _near_zero(prog, ref, accs, point, q, grid, d, big):
+    """A zero that does not change sign (a squared factor): refine the smallest local minimum of
+    |det P| by golden-section search."""
+    a = np.abs(d)
+    inner = np.flatnonzero((a[1:-1] <= a[:-2]) & (a[1:-1] <= a[2:])) + 1
+    if not inner.size:
+        return None
+    k = int(inner[np.argmin(a[inner])])
+    if a[k] > 1e-2 * big:
+        return None
+    lo, hi = grid[k - 1], grid[k + 1]
+    ratio = (np.sqrt(5) - 1) / 2
+    for _ in range(60):
+        x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+        f1, f2 = np.abs(_det_at(prog, ref, accs, point, q, [x1, x2]))
+        if f1 < f2:
+            hi = x2
+        else:
+            lo = x1
+    x = (lo + hi) / 2
+    value = abs(_det_at(prog, ref, accs, point, q, [x])[0])
+    return (x, "zero") if value <= _ZERO * big else None
+
+
+def _dead_rows(prog, ref, accs, point, q, x, Aline):
+    """The rows of A that vanish at ``x`` (multiplied by a factor that is zero there), judged
+    against their typical size along the sweep."""
+    _, A, _ = _combination(prog, ref, _sweep_env(point, q, np.array([x])), accs)
+    norms = np.linalg.norm(A[..., 0], axis=1)
+    typical = np.median(np.linalg.norm(Aline, axis=1), axis=-1)
+    if not (np.isfinite(norms).all() and np.isfinite(typical).all()):
+        return []
+    return [int(i) for i in np.flatnonzero(norms <= 1e-6 * np.maximum(typical, 1e-300))]
+
+
+def _value_text(x, angle):
+    if angle:
+        deg = np.degrees(x)
+        text = f"{deg:.4g}".replace("-0", "0") if abs(deg) >= 1e-9 else "0"
+        return f"{text} deg"
+    return f"{x:.4g} m" if abs(x) >= 1e-12 else "0 m"
+
+
+def _where(ref, point, q, x, angle):
+    text = f"{q} = {_value_text(x, angle)}"
+    others = [o for o in ref.q if o != q]
+    if others:
+        parts = []
+        for o in others:
+            _, o_angle = _coordinate_grid(ref, o)
+            parts.append(f"{o} = {_value_text(float(point[o][0]), o_angle)}")
+        text += f" (with {', '.join(parts)})"
+    return text
+
+
+def _vanishing_message(ref, rows, where, kind):
+    if kind == "infinite":
+        return (f"your equations are the model's divided by a factor that is zero at {where}: "
+                "there they are infinite (undefined) and say nothing about the accelerations. "
+                "Write the equations of motion without dividing by a function of the "
+                "configuration that can vanish.")
+    if rows and len(rows) < ref.n:
+        which = join(f"equation {k}" for k in rows)
+        return (f"{which} {'is' if len(rows) == 1 else 'are'} the model's multiplied by a factor "
+                f"that vanishes at {where}: there {'it says' if len(rows) == 1 else 'they say'} "
+                "nothing about the accelerations. A row may be multiplied only by a factor "
+                "that is nonzero everywhere (a constant, a parameter); divide it out.")
+    if rows:
+        yours = "your equation is" if ref.n == 1 else "your equations are"
+        they = "it says" if ref.n == 1 else "they say"
+        return (f"{yours} the model's multiplied by a factor that vanishes at {where}: there "
+                f"{they} nothing about the accelerations. Multiply only by factors that are "
+                "nonzero everywhere (a constant, a parameter); divide it out.")
+    return (f"your equations are the model's combined with coefficients whose determinant "
+            f"vanishes at {where}: there they no longer determine the accelerations. Combine "
+            "rows only with coefficients that are invertible everywhere (constants, or M^-1: "
+            "solved for the accelerations).")
+
+
+def _not_solved(A, ref):
+    """(message, rows) unless each row is ``+-q_i'' + ...`` (the explicit form), else None."""
+    n = ref.n
+    rows = []
+    for i in range(n):
+        Ai = A[i]  # (n, N)
+        big = np.abs(Ai) > 1e-9
+        one = np.abs(np.abs(Ai) - 1) <= 1e-9
+        if not ((big.sum(axis=0) == 1).all() and (one | ~big).all()):
+            rows.append(i)
+    if not rows:
+        return None
+    which = join(f"equation {k}" for k in rows)
+    return (f"these are equations of motion, but not solved for the accelerations ({which} "
+            f"{'does' if len(rows) == 1 else 'do'} not read q_i'' = f_i(q, q', ...)): the "
+            "explicit form has each acceleration alone with the factor 1, "
+            f"[{', '.join(f'{a} - f{k + 1}' for k, a in enumerate(ref.accelerations[:2]))}"
+            f"{', ...' if n > 2 else ''}]. "
+            "Solve M q'' = forcing for the accelerations (e.g. M.LUsolve(forcing)).", rows)
 
 
 def _rows_consistent(A, b, acc, scale, rtol):

@@ -235,7 +235,13 @@ _DOCS["equations"] = """Check the full set of equations of motion.
     matrix equation), an EOM, a pair ``(M, forcing)``, or the accelerations solved as a dict
     ``{theta1_ddot: ...}``. Any row order, sign, scaling or combination that is still the same set
     of equations passes: the check compares the accelerations the equations imply, and says which
-    convention was used. Options as for :func:`mass_matrix`.
+    convention was used. A combination ``P`` of the model's rows (``your rows = P (M q'' -
+    forcing)``) is the same set only when it holds no rates, inputs or time and is invertible on
+    the whole domain: a factor ``theta_dot`` (``d(T + V)/dt = 0``), ``cos(theta)`` or
+    ``theta - 1`` fails, with where it says nothing about the accelerations (checked at rest, on
+    sweeps of each coordinate through every multiple of 90 deg, and by the sign of det P).
+    ``form="explicit"`` asks for the equations solved for the accelerations
+    (``q_i'' - f_i = 0``, any order and sign). Other options as for :func:`mass_matrix`.
 
     Examples
     --------
@@ -453,7 +459,7 @@ KINDS = {
         doc=_DOCS["quantity"]),
     "equations": Kind(
         "equations", "equations of motion", judge_equations, prefix="equation",
-        doc=_DOCS["equations"]),
+        options={"form": None}, doc=_DOCS["equations"]),
     "linearization": Kind(
         "linearization", "linearization", judge_linearization, prefix="A",
         options={"equilibrium": None, "inputs0": None, "numeric_rtol": 1e-6},

@@ -1,0 +1,181 @@
+"""Soundness of the checks (issue 18): only right work passes, right work in any sound form passes.
+
+The equations kind accepts the model's equations transformed by ``P`` (``your rows = P (M q'' -
+forcing)``) only when ``P`` contains no rates, inputs or time and is invertible on the whole
+domain. The property tests below generate sound and unsound transformations of the reference
+EOM of several catalogue models and assert the verdicts; their counts are asserted too, so a
+generator that silently yields nothing fails.
+"""
+import pytest
+import sympy as sp
+
+import course_lib as cl
+from course_lib import check
+
+MODELS = {"single": cl.single_pendulum, "double": cl.double_pendulum,
+          "furuta": cl.furuta_pendulum}
+
+
+@pytest.fixture(scope="module")
+def eoms():
+    """Per model: (model, M, forcing, accelerations, coordinates, rates) in plain symbols."""
+    out = {}
+    for name, build in MODELS.items():
+        model = build()
+        M = cl.to_plain(model.eom.mass_matrix)
+        F = cl.to_plain(model.eom.forcing)
+        names = [cl.to_plain(q).name for q in model.q]
+        q = [sp.Symbol(n) for n in names]
+        rates = [sp.Symbol(n + "_dot") for n in names]
+        acc = [sp.Symbol(n + "_ddot") for n in names]
+        out[name] = (model, M, F, sp.Matrix(acc), q, rates)
+    return out
+
+
+def _residual(e):
+    model, M, F, acc, q, rates = e
+    return M * acc - F
+
+
+# --- the defects of issue 18, as found -------------------------------------------------------------
+def test_energy_balance_is_not_the_equation_of_motion():
+    model = cl.single_pendulum()
+    t = sp.Symbol("t")
+    T, V = model.kinetic_energy, model.potential_energy
+    T = T.subs(sp.Symbol("theta_dot"), sp.Function("theta")(t).diff(t))
+    result = check.equations(sp.Eq(sp.diff(T + V, t), 0), model)
+    assert result.status == "fail", result.text()
+    assert "factor that contains the rates" in result.message
+    assert "at rest" in result.message
+
+
+def test_factor_cos_or_theta_minus_one_fails_and_says_where(eoms):
+    model, M, F, acc, q, rates = eoms["single"]
+    E = _residual(eoms["single"])
+    cos_form = check.equations(sp.cos(q[0]) * E, model)
+    assert cos_form.status == "fail", cos_form.text()
+    assert "theta = 90 deg" in cos_form.message or "theta = -90 deg" in cos_form.message
+    shifted = check.equations((q[0] - 1) * E, model)
+    assert shifted.status == "fail", shifted.text()
+    assert "theta = 57.3 deg" in shifted.message, shifted.message
+
+
+def test_explicit_form_is_required_when_asked(eoms):
+    model, M, F, acc, q, rates = eoms["double"]
+    E = _residual(eoms["double"])
+    reduced = list(E)
+    r = check.equations(reduced, model, form="explicit")
+    assert r.status == "fail", r.text()
+    assert "not solved for the accelerations" in r.message
+    qdd = M.LUsolve(F)
+    explicit = [acc[i] - qdd[i] for i in range(2)]
+    for answer in (explicit, {acc[i]: qdd[i] for i in range(2)},
+                   [sp.Eq(acc[i], qdd[i]) for i in range(2)], explicit[::-1],
+                   [qdd[i] - acc[i] for i in range(2)]):
+        result = check.equations(answer, model, form="explicit")
+        assert result.status == "pass", result.text()
+    # the default still accepts the reduced form
+    assert check.equations(reduced, model).status == "pass"
+
+
+def test_explicit_form_option_is_validated(eoms):
+    model = eoms["single"][0]
+    r = check.equations(list(_residual(eoms["single"])), model, form="solved")
+    assert r.status == "invalid" and "form" in r.message
+
+
+# --- property tests of the equations kind -------------------------------------------------------------
+def _sound(e):
+    """(name, P) with P invertible on the whole domain, free of rates, inputs and time."""
+    model, M, F, acc, q, rates = e
+    n = len(q)
+    out = [("sign", -sp.eye(n)), ("scaled by 3", 3 * sp.eye(n)),
+           ("scaled by -1/4", -sp.eye(n) / 4),
+           ("scaled by a parameter", sp.Symbol(model.parameters[0].name) * sp.eye(n)),
+           ("scaled by 1 + sin(q)**2", (1 + sp.sin(q[-1]) ** 2) * sp.eye(n)),
+           ("adjugate of M", M.adjugate() if n > 1 else sp.eye(1))]
+    if n > 1:
+        out += [("rows swapped", sp.Matrix([[0, 1], [1, 0]])),
+                ("rows scaled differently", sp.diag(2, -5)),
+                ("constant combination", sp.Matrix([[1, 2], [3, -1]])),
+                ("rotation by q", sp.Matrix([[sp.cos(q[1]), sp.sin(q[1])],
+                                             [-sp.sin(q[1]), sp.cos(q[1])]])),
+                ("unit triangular in q", sp.Matrix([[1, sp.cos(q[1])], [0, 1]])),
+                ("combination times M^-1", sp.Matrix([[1, 1], [0, 2]]) * M.adjugate())]
+    return out
+
+
+def _unsound(e):
+    """(name, P, words) with P vanishing somewhere in the domain or depending on the rates."""
+    model, M, F, acc, q, rates = e
+    n = len(q)
+    one = sp.eye(n)
+    first = sp.diag(*([1] * n))
+
+    def row0(f):
+        P = first.copy()
+        P[0, 0] = f
+        return P
+    out = [("rate factor", rates[0] * one, "contains the rates"),
+           ("rate factor on row 0", row0(rates[-1]), "contains the rates"),
+           ("nowhere-zero rate factor", (1 + rates[0] ** 2) * one, "contains the rates"),
+           ("cos(q) factor", sp.cos(q[-1]) * one, "vanishes"),
+           ("sin(q) factor on row 0", row0(sp.sin(q[0])), "vanishes"),
+           ("(q - 1) factor", row0(q[0] - 1), "vanishes"),
+           ("(q - 1)**2 factor", (q[-1] - 1) ** 2 * one, "vanishes"),
+           ("1/cos(q) factor", one / sp.cos(q[-1]), "infinite"),
+           ("time factor", sp.Symbol("t") * one, "contains the time")]
+    if model.inputs:
+        r = sp.Symbol(cl.to_plain(model.inputs[0]).name)
+        out.append(("input factor", r * one, "contains the inputs"))
+    if n > 1:
+        out += [("combination singular at 90 deg",
+                 sp.Matrix([[1, sp.sin(q[0])], [sp.sin(q[0]), 1]]), "vanishes"),
+                ("combination singular where q2 = 1",
+                 sp.Matrix([[1, 0], [1, q[1]]]), "vanishes")]
+    return out
+
+
+COUNTS = {}
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_sound_transformations_pass(eoms, name):
+    e = eoms[name]
+    E = _residual(e)
+    cases = _sound(e)
+    failed = []
+    for label, P in cases:
+        result = check.equations(P * E, e[0])
+        if result.status != "pass":
+            failed.append((label, result.text()))
+    COUNTS[("sound", name)] = len(cases)
+    assert len(cases) >= (6 if name == "single" else 12)
+    assert not failed, failed
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_unsound_transformations_fail_and_say_why(eoms, name):
+    e = eoms[name]
+    E = _residual(e)
+    cases = _unsound(e)
+    wrong = []
+    for label, P, words in cases:
+        result = check.equations(P * E, e[0])
+        if result.status != "fail" or words not in result.message:
+            wrong.append((label, result.status, result.text()))
+    COUNTS[("unsound", name)] = len(cases)
+    assert len(cases) >= 9
+    assert not wrong, wrong
+
+
+@pytest.mark.parametrize("name", ["double"])
+def test_unsound_inverse_direction(eoms, name):
+    """Both ways: dividing the model's rows by a factor with a zero makes them undefined there."""
+    e = eoms[name]
+    model, M, F, acc, q, rates = e
+    E = _residual(e)
+    result = check.equations(sp.Matrix([E[0] / (q[1] - 1), E[1]]), model)
+    assert result.status == "fail" and "infinite" in result.message, result.text()
+    result = check.equations(sp.Matrix([E[0] / 7, E[1] / (2 + sp.cos(q[1]))]), model)
+    assert result.status == "pass", result.text()
