@@ -179,3 +179,84 @@ def test_unsound_inverse_direction(eoms, name):
     assert result.status == "fail" and "infinite" in result.message, result.text()
     result = check.equations(sp.Matrix([E[0] / 7, E[1] / (2 + sp.cos(q[1]))]), model)
     assert result.status == "pass", result.text()
+
+
+# --- numeric answers: the precision a question asks for ------------------------------------------------
+def _round(x, figures):
+    return float(f"{x:.{figures - 1}e}")
+
+
+@pytest.fixture(scope="module")
+def car():
+    return cl.vehicle()
+
+
+def test_roll_gain_as_printed_passes_at_the_stated_precision(car):
+    d = car.defaults()
+    gain = d["m_s"] * d["h_g"] / (d["K_phi_f"] + d["K_phi_r"] - d["m_s"] * d["g"] * d["h_g"])
+    printed = float(f"{gain:.6g}")                    # 0.00357085, as the tutorial prints it
+    assert check.quantity(printed, car, name="roll_gain", rtol=1e-4).status == "pass"
+    r = check.quantity(0.00357, car, name="roll_gain", rtol=1e-4)
+    assert r.status == "fail" and "rounded too coarsely" in r.message, r.text()
+    assert "give 5 significant figures" in r.message
+    # the tight tolerance says what is wrong with a 6-figure value too (no bare "0.0001 % too small")
+    r = check.quantity(printed, car, name="roll_gain", rtol=1e-6)
+    assert "rounded too coarsely" in r.message and "give 7 significant figures" in r.message
+
+
+def test_significant_figures_follow_the_tolerance():
+    from course_lib.check.derived import significant_figures
+    assert [significant_figures(t) for t in (1e-3, 1e-4, 1e-6, 0.01, 0.05)] == [4, 5, 7, 3, 2]
+
+
+QUANTITY_QUESTIONS = [  # (model, options) of the stages' numeric questions
+    (cl.single_pendulum, dict(name="period")),
+    (cl.single_pendulum, dict(name="period", amplitude=1.0471975511965976)),
+    (cl.single_pendulum, dict(name="peak_force", amplitude=1.5707963267948966)),
+    (cl.double_pendulum, dict(name="period")),
+    (cl.double_pendulum, dict(name="period", parameters={"I1": 0.0, "I2": 0.0})),
+]
+
+
+@pytest.mark.parametrize("build, options", QUANTITY_QUESTIONS,
+                         ids=[f"{b.__name__}-{o['name']}-{i}" for i, (b, o) in
+                              enumerate(QUANTITY_QUESTIONS)])
+def test_rounding_passes_at_the_stated_precision_and_is_named_below(build, options):
+    from course_lib.check.analysis import quantity_value, resolve
+    from course_lib.check.derived import significant_figures
+    model = build()
+    spec = resolve({**options, "rtol": 1e-3})
+    exact = quantity_value(model, spec)
+    asked = significant_figures(1e-3)
+    for figures in range(asked, asked + 4):          # as asked, or finer: passes
+        r = check.quantity(_round(exact, figures), model, **options)
+        assert r.status == "pass", (figures, r.text())
+    coarse = 0
+    for figures in range(2, asked):                  # coarser: fails, and says so
+        value = _round(exact, figures)
+        r = check.quantity(value, model, **options)
+        if abs(value - exact) <= 1e-3 * abs(exact):
+            assert r.status == "pass"                # rounding that happens to be close enough
+            continue
+        coarse += 1
+        assert r.status == "fail" and "rounded too coarsely" in r.message, r.text()
+        assert f"give {asked} significant figures" in r.message
+    assert coarse >= 1
+    wrong = check.quantity(_round(exact * 1.2, 2), model, **options)   # wrong, and rounded
+    assert wrong.status == "fail" and "rounded too coarsely" not in wrong.message
+
+
+def test_whole_numbers_are_not_rounding(car):
+    r = check.quantity(7, car, name="raw_dae_rank")
+    assert r.status == "fail" and "rounded" not in r.message, r.text()
+
+
+def test_loop_quantity_rounding_is_named():
+    from course_lib import four_bar_dynamics as fbd
+    model = cl.four_bar()
+    tau = float(fbd.holding_torque(model, 1.0, branch="open")[0])
+    assert check.loop_quantity(_round(tau, 5), model, name="holding_torque",
+                               theta1=1.0).status == "pass"
+    r = check.loop_quantity(_round(tau, 2), model, name="holding_torque", theta1=1.0)
+    assert r.status == "fail" and "rounded too coarsely" in r.message, r.text()
+    assert "give 5 significant figures" in r.message

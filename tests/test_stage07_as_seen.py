@@ -74,9 +74,10 @@ DELTA = 1e-3
 L_, MASS = B["a"] + B["b"], B["m_s"] + B["m_u"]
 UNDER = MASS * (B["b"] / (2 * B["C_alpha_f"]) - B["a"] / (2 * B["C_alpha_r"])) / L_
 YAW = B["U"] * DELTA / (L_ + UNDER * B["U"] ** 2)
-ROLL = dict(name="roll_gain", rtol=1e-6)
+ROLL = dict(name="roll_gain", rtol=1e-4)  # question 5: 5 significant figures
 YAW_OPTS = dict(name="steady_yaw_rate", amplitude=DELTA, parameters=BIKE, rtol=1e-4)
 RANK = dict(name="raw_dae_rank")
+EXPLICIT = dict(form="explicit")  # question 3 asks for the equations solved for the accelerations
 
 
 def plain(e):
@@ -122,16 +123,24 @@ def cases():
         Case("reduced, the -P moment at the elbow forgotten", "equations", "double",
              [sp.expand((I1 * th1.diff(t, 2) - cross(-r_G1, R)).subs(forces)), reduced[1]],
              "fail", "equation 0 is not satisfied by the model's motion"),
-        Case("explicit, list", "equations", "double", explicit, "pass", "solved for the accelerations"),
+        Case("explicit, list", "equations", "double", explicit, "pass", "solved for the accelerations",
+             options=EXPLICIT),
         Case("explicit, solved dict", "equations", "double",
-             {acc[i]: qdd[i] for i in range(2)}, "pass"),
+             {acc[i]: qdd[i] for i in range(2)}, "pass", options=EXPLICIT),
         Case("explicit, Eq forms", "equations", "double",
-             [sp.Eq(acc[i], qdd[i]) for i in range(2)], "pass"),
+             [sp.Eq(acc[i], qdd[i]) for i in range(2)], "pass", options=EXPLICIT),
         Case("explicit, simplified", "equations", "double",
-             [acc[i] - sp.simplify(qdd[i]) for i in range(2)], "pass"),
+             [acc[i] - sp.simplify(qdd[i]) for i in range(2)], "pass", options=EXPLICIT),
+        Case("explicit, reversed and other side", "equations", "double",
+             [qdd[1] - acc[1], qdd[0] - acc[0]], "pass", options=EXPLICIT),
+        Case("explicit, the reduced form handed in (not solved)", "equations", "double",
+             list(reduced), "fail", "not solved for the accelerations", options=EXPLICIT),
+        Case("explicit, solved rows scaled by 2", "equations", "double",
+             [2 * (acc[i] - qdd[i]) for i in range(2)], "fail", "not solved for the accelerations",
+             options=EXPLICIT),
         Case("explicit, M and F swapped into F/M entrywise", "equations", "double",
              [acc[i] - F_red[i] / M_red[i, i] for i in range(2)], "fail",
-             "equation 0 and equation 1 are not satisfied"),
+             "equation 0 and equation 1 are not satisfied", options=EXPLICIT),
         Case("rank, int", "quantity", "vehicle", 6, "pass", options=RANK),
         Case("rank, numpy int", "quantity", "vehicle", np.int64(6), "pass", options=RANK),
         Case("rank, sympy Integer", "quantity", "vehicle", sp.Integer(6), "pass", options=RANK),
@@ -145,6 +154,11 @@ def cases():
         Case("roll gain, exact fraction", "quantity", "vehicle",
              sp.Rational(2300 * 3, 10) / (200000 - sp.Rational(2300 * 981 * 3, 1000)), "pass",
              options=ROLL),
+        Case("roll gain, as printed to 6 figures", "quantity", "vehicle", float(f"{GAIN:.6g}"),
+             "pass", options=ROLL),
+        Case("roll gain, a calculator's 3 figures", "quantity", "vehicle", float(f"{GAIN:.3g}"),
+             "fail", "rounded too coarsely: it has 3 significant figures, and this question asks "
+             "for 5", options=ROLL),
         Case("roll gain without the weight's moment", "quantity", "vehicle",
              D["m_s"] * D["h_g"] / K, "fail", "moment of the weight", options=ROLL),
         Case("roll gain with h_r", "quantity", "vehicle",

@@ -709,7 +709,7 @@ LOOP_QUANTITIES = {
 
 def judge_loop_quantity(kind, answer, ref, opts, meta):
     """The judge of ``loop_quantity``: a number, the wrong branch diagnosed."""
-    from .derived import _number, _off_by
+    from .derived import _number, _off_by, rounded_too_coarsely, significant_figures
     _require_loop(ref, answer, number=True)
     name = opts.get("name")
     if name not in LOOP_QUANTITIES:
@@ -732,6 +732,10 @@ def judge_loop_quantity(kind, answer, ref, opts, meta):
     tol = opts["rtol"] * abs(expected) + opts["atol"]
     if abs(value - expected) <= tol:
         return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    coarse = rounded_too_coarsely(value, expected, opts["rtol"], label, unit)
+    if coarse is not None:
+        details["significant_figures"] = significant_figures(opts["rtol"])
+        return make_result("fail", coarse, meta, wrong=[(0, 0)], details=details)
     message = f"your {label} ({value:.6g} {unit}) is not the model's: {_off_by(value, expected)}."
     diagnosis = None
     if opts["diagnose"]:

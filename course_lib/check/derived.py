@@ -289,6 +289,42 @@ def _off_by(value, expected):
     return f"it is {abs(rel) * 100:.3g} % too {'large' if rel > 0 else 'small'}"
 
 
+def significant_figures(rtol) -> int:
+    """The significant figures a numeric question with relative tolerance ``rtol`` asks for: the
+    fewest with which *every* correctly rounded value passes (rounding to N figures errs by up to
+    5 10^-N relatively), e.g. 4 for the default 1e-3, 5 for 1e-4, 3 for 1 %."""
+    return max(1, int(np.ceil(np.log10(5.0 / float(rtol)) - 1e-9)))
+
+
+def _digits_given(value) -> int:
+    """How many significant figures ``value`` has as written (its shortest repr)."""
+    text = np.format_float_scientific(abs(float(value)), unique=True, trim="-")
+    mantissa = text.split("e")[0].replace(".", "").lstrip("0").rstrip("0")
+    return max(len(mantissa), 1)
+
+
+def rounded_too_coarsely(value, expected, rtol, label, unit=""):
+    """The message for a value that differs from ``expected`` only by rounding coarser than the
+    question asks for (``rtol``, see :func:`significant_figures`), else None.
+
+    Such a value has fewer significant figures than asked, and ``expected`` lies within one
+    unit of its last figure (rounded or truncated). Whole numbers (ranks, counts) are exact.
+    """
+    asked = significant_figures(rtol)
+    given = _digits_given(value)
+    if value == 0 or given >= asked or np.sign(value) != np.sign(expected):
+        return None
+    if float(value).is_integer() and float(expected).is_integer():
+        return None
+    last = 10.0 ** (np.floor(np.log10(abs(value))) - given + 1)
+    if abs(value - expected) > last * (1 + 1e-9):
+        return None
+    figures = "figure" if given == 1 else "figures"
+    return (f"your {label} ({value:.6g}{' ' + unit if unit else ''}) is the model's rounded too "
+            f"coarsely: it has {given} significant {figures}, and this question asks for "
+            f"{asked}: give {asked} significant figures (or the unrounded value).")
+
+
 def judge_quantity(kind, answer, ref, opts, meta):
     """The judge of the ``quantity`` kind: a number against :data:`.analysis.QUANTITIES`."""
     spec = resolve(opts)
@@ -301,6 +337,10 @@ def judge_quantity(kind, answer, ref, opts, meta):
     if abs(value - expected) <= spec.rtol * abs(expected) + 1e-12:
         details["relative_error"] = abs(value - expected) / abs(expected) if expected else 0.0
         return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    coarse = rounded_too_coarsely(value, expected, spec.rtol, spec.quantity.label, unit)
+    if coarse is not None:
+        details["significant_figures"] = significant_figures(spec.rtol)
+        return make_result("fail", coarse, meta, wrong=[(0, 0)], details=details)
     message = (f"your {spec.quantity.label} ({value:.6g} {unit}) is not the model's: "
                f"{_off_by(value, expected)}.")
     diagnosis = None

@@ -379,7 +379,11 @@ _DOCS["quantity"] = """Check a number from an analysis (a period, a peak force) 
     ``name`` picks the reference from :data:`course_lib.check.analysis.QUANTITIES` (``"period"``
     small-oscillation or, with ``amplitude=``, at that amplitude; ``"peak_force"`` over a swing
     from rest at ``amplitude``); ``parameters`` (a dict of values) replaces the model's
-    defaults; ``rtol`` is the relative tolerance (default 1e-3).
+    defaults; ``rtol`` is the relative tolerance (default 1e-3). A question asks for the
+    significant figures ``N = ceil(log10(5 / rtol))`` (4 for 1e-3, 5 for 1e-4, 3 for 1 %: every
+    value correctly rounded to N figures passes) and says so in its text; a value that differs
+    from the model's only by rounding to fewer figures fails with "rounded too coarsely: give N
+    significant figures".
 
     Examples
     --------
