@@ -260,3 +260,64 @@ def test_loop_quantity_rounding_is_named():
     r = check.loop_quantity(_round(tau, 2), model, name="holding_torque", theta1=1.0)
     assert r.status == "fail" and "rounded too coarsely" in r.message, r.text()
     assert "give 5 significant figures" in r.message
+
+
+# --- stage 03: the multipliers --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def four_bar_lagrange():
+    """The four-bar's open-tree Lagrange rows without constraint forces (plain symbols), and the
+    multipliers of a closure phi: lambda = (J_dep^T)^-1 (rows of theta2, theta3)."""
+    t = sp.Symbol("t")
+    L0, L1, L2, L3, g = sp.symbols("L0 L1 L2 L3 g")
+    m, a, h, I = ([sp.Symbol(f"{k}{i}") for i in (1, 2, 3)] for k in "mahI")
+    q = [sp.Function(f"theta{i}")(t) for i in (1, 2, 3)]
+    e = lambda x: sp.Matrix([sp.cos(x), sp.sin(x)])               # noqa: E731
+    n = lambda x: sp.Matrix([-sp.sin(x), sp.cos(x)])              # noqa: E731
+    phi = sp.Matrix(L1 * e(q[0]) + L2 * e(q[1]) - sp.Matrix([L0, 0]) - L3 * e(q[2]))
+    r = [a[0] * e(q[0]) + h[0] * n(q[0]), L1 * e(q[0]) + a[1] * e(q[1]) + h[1] * n(q[1]),
+         sp.Matrix([L0, 0]) + a[2] * e(q[2]) + h[2] * n(q[2])]
+    T = sum((mi * ri.diff(t).dot(ri.diff(t)) / 2 for mi, ri in zip(m, r, strict=True)), sp.S.Zero)
+    T += sum((Ii * qi.diff(t) ** 2 / 2 for Ii, qi in zip(I, q, strict=True)), sp.S.Zero)
+    V = g * sum(mi * ri[1] for mi, ri in zip(m, r, strict=True))
+    Lag = T - V
+    rows = sp.Matrix([Lag.diff(qi.diff(t)).diff(t) - Lag.diff(qi) for qi in q[1:]])
+
+    def multipliers(C):
+        J = (C * phi).jacobian(q[1:])
+        return [cl.to_plain(x) for x in J.T.LUsolve(rows)]
+    return multipliers, L2
+
+
+def test_the_unknowns_themselves_are_not_an_answer():
+    model = cl.four_bar()
+    lam1, lam2 = sp.symbols("lambda1 lambda2")
+    for answer, name in ((lam1, "lambda_x"), (lam2, "lambda_y"), (2 * lam1 / 2, "lambda_x"),
+                         (lam1 + 0 * lam2, "lambda_x")):
+        r = check.pin_force(answer, model, name=name)
+        assert r.status == "fail", r.text()
+        assert "the unknowns themselves" in r.message and "solve" in r.message
+    # a pin force in terms of the multipliers is an answer (lambda is the force at B)
+    assert check.pin_force(-lam1, model, name="F_B_x").status == "pass"
+
+
+@pytest.mark.parametrize("C, words", [
+    (-sp.eye(2), "-phi"), (2 * sp.eye(2), "2*phi"), (sp.eye(2) / sp.Symbol("L2"), "phi/L2"),
+    (sp.Matrix([[0, 1], [1, 0]]), "rows swapped")])
+def test_multipliers_of_another_accepted_closure_are_explained(four_bar_lagrange, C, words):
+    multipliers, _ = four_bar_lagrange
+    model = cl.four_bar()
+    phi = sp.Matrix([cl.to_plain(model.outputs["phi_x"]), cl.to_plain(model.outputs["phi_y"])])
+    assert check.loop_closure(list(C * phi), model).status == "pass"   # Q1 accepts this closure
+    lam = multipliers(C)
+    r = check.pin_force(lam[0], model, name="lambda_x")
+    assert r.status == "fail"                         # Q4 judges the model's lambda
+    assert r.diagnosis is not None and "Question 1" in r.diagnosis, r.text()
+    assert words in r.diagnosis, r.diagnosis
+
+
+def test_loop_closure_pass_message_warns_about_the_multipliers():
+    model = cl.four_bar()
+    phi = [cl.to_plain(model.outputs["phi_x"]), cl.to_plain(model.outputs["phi_y"])]
+    r = check.loop_closure([-p for p in phi], model)
+    assert r.status == "pass" and "multipliers" in r.message, r.text()
+    assert "multipliers" not in check.loop_closure(phi, model).message

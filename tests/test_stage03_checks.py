@@ -102,9 +102,10 @@ def test_the_multipliers_on_the_motion_are_the_models_lambda(model):
      "Jacobian has the same row space there."),
 ])
 def test_loop_closure_accepts_every_equivalent_set(model, answer, text):
+    from course_lib.check.closed_loop import MULTIPLIER_NOTE
     r = check.loop_closure(answer, model)
     assert r.status == "pass", r.message
-    assert r.message == text
+    assert r.message == (text if text == "correct." else f"{text} {MULTIPLIER_NOTE}")
 
 
 @pytest.mark.parametrize("k, words", [
@@ -229,9 +230,10 @@ def test_crank_torque_and_its_mistakes(model):
 def test_pin_forces_with_multipliers_and_accelerations(model):
     out = {k: cl.to_plain(v) for k, v in model.outputs.items()}
     assert check.pin_force(out["F_A_y"], model, name="F_A_y").status == "pass"
-    r = check.pin_force(l1, model, name="lambda_x")
-    assert r.status == "pass" and r.message == "correct: written with the multipliers lambda1."
-    assert check.pin_force(-l2, model, name="F_B_y").status == "pass"
+    r = check.pin_force(l1, model, name="lambda_x")    # the unknown itself is no answer
+    assert r.status == "fail" and "the unknowns themselves" in r.message
+    r = check.pin_force(-l2, model, name="F_B_y")     # a pin force with the multipliers is one
+    assert r.status == "pass" and r.message == "correct: written with the multipliers lambda2."
     r = check.pin_force(l2, model, name="F_B_y")
     assert r.diagnosis.startswith("Your F_B_y has the wrong sign: it is the force the other way "
                                   "round (action and reaction).")

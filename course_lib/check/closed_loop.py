@@ -307,6 +307,13 @@ def _convention(C):
     return join(texts) if texts else "the model's equations"
 
 
+#: Said with a loop closure that passes in another form than the model's.
+MULTIPLIER_NOTE = ("Note that the multipliers lambda of M q'' = forcing + J^T lambda belong to the "
+                   "closure they multiply: with this form they come out scaled (or reordered) "
+                   "with it; where the multipliers are asked for, use phi as the question "
+                   "writes it.")
+
+
 def judge_loop_closure(kind, answer, ref, opts, meta):
     """The judge of ``loop_closure`` (see the module docstring)."""
     _require_loop(ref, answer)
@@ -357,7 +364,7 @@ def judge_loop_closure(kind, answer, ref, opts, meta):
         "an equivalent set: it vanishes exactly where the model's loop closes, and its Jacobian "
         "has the same row space there")
     details["convention"] = how
-    text = "correct." if how == "the model's equations" else f"correct: {how}."
+    text = "correct." if how == "the model's equations" else f"correct: {how}. {MULTIPLIER_NOTE}"
     return make_result("pass", text, meta, equivalent=True, details=details)
 
 
@@ -566,6 +573,11 @@ def output_judge(base_judge):
     return judge
 
 
+_MULTIPLIERS = ("lambda1", "lambda2")
+#: The outputs that are the multipliers themselves (their answer is the solved expression).
+_MULTIPLIER_OUTPUTS = {"lambda_x": "lambda1", "lambda_y": "lambda2"}
+
+
 def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
     """The judge of ``pin_force``: a pin force on the model's motion (lambda allowed)."""
     _require_loop(ref, answer)
@@ -586,6 +598,16 @@ def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
     check_names(prog, cref)
     details = {"method": "numeric (on the model's motion, on the loop)",
                "samples": cref.samples, "rtol": opts["rtol"]}
+    unknowns = sorted(prog.names & set(_MULTIPLIERS))
+    if name in _MULTIPLIER_OUTPUTS and unknowns:
+        details["unknowns"] = unknowns
+        return make_result(
+            "fail", f"your {name} is written with {join(unknowns)}, the unknowns themselves: "
+                    f"{name} is what {_MULTIPLIER_OUTPUTS[name]} is, so an answer in terms of the "
+                    "multipliers is not an answer. Solve the rows of theta2 and theta3 (they hold "
+                    "no tau) for lambda1 and lambda2, e.g. sp.solve(rows[1:], [lam1, lam2], "
+                    f"dict=True), and give the solution for {_MULTIPLIER_OUTPUTS[name]}.",
+            meta, wrong=[(0, 0)], details=details)
     env = cref.env
     S, S_mag = prog.run(env)
     R, R_mag = cref.output_program(name).run(env)
@@ -605,6 +627,10 @@ def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
 
 def _pin_diagnosis(cref, name, forces, S, S_mag, details):
     env = cref.env
+    if name in _MULTIPLIER_OUTPUTS:
+        scaled = _other_closure(cref, name, S, details)
+        if scaled is not None:
+            return scaled
     for other in [name] + [f for f in forces if f != name]:
         R = cref.output_program(other).run(env, magnitudes=False)[0]
         for sign in ((-1.0,) if other == name else (1.0, -1.0)):
@@ -628,6 +654,61 @@ def _pin_diagnosis(cref, name, forces, S, S_mag, details):
         if close(R, np.abs(R), S, S_mag)[0].all():
             details["matched"] = mut.key
             return describe_match(name, mut)
+    return None
+
+
+def _factor_text(k):
+    """A constant as a student would write it (2, 1/2, -1, 0.3333)."""
+    for den in (1, 2, 3, 4, 5, 10):
+        num = k * den
+        if abs(num - round(num)) < 1e-9 * max(1.0, abs(num)):
+            num = int(round(num))
+            return str(num) if den == 1 else f"{num}/{den}"
+    return f"{k:.4g}"
+
+
+def _closure_text(c, param, swapped):
+    """How phi' = c * phi / param (rows swapped) reads: "-phi", "2*phi", "phi/L2"."""
+    base = "phi" if not swapped else "phi with its rows swapped (y first)"
+    text = {"1": base, "-1": f"-{base}"}.get(_factor_text(c), f"{_factor_text(c)}*{base}")
+    if param:
+        text = f"({text})/{param}" if swapped else f"{text}/{param}"
+    return text
+
+
+def _other_closure(cref, name, S, details):
+    """The diagnosis of a multiplier that belongs to another form of the loop closure, one that
+    Question 1 accepts: phi' = C phi with C = c I / p (a constant, a sign, a length) or the rows
+    swapped gives lambda' = C^-T lambda, i.e. the model's multiplier of that row times p / c."""
+    env = cref.env
+    own = _MULTIPLIER_OUTPUTS[name]
+    for comp in (own,) + tuple(m for m in _MULTIPLIERS if m != own):
+        R = np.asarray(env[comp], dtype=float)
+        with np.errstate(all="ignore"):
+            ratio = np.real(S[0]) / R
+        for param in ("",) + _LENGTHS:
+            k = ratio / env[param] if param else ratio
+            if not np.isfinite(k).all() or abs(k[0]) < 1e-12:
+                continue
+            if not np.allclose(k, k[0], rtol=1e-7, atol=0):
+                continue
+            k0 = float(np.median(k))
+            if comp == own and not param and abs(k0 - 1) < 1e-9:
+                return None  # the model's own multiplier: not this diagnosis
+            c = 1.0 / k0                       # phi' = c phi / param
+            closure = _closure_text(c, param, comp != own)
+            details["matched"] = f"closure:{closure}"
+            sign_too = (" If your phi is the model's, your lambda is instead the force the other "
+                        "way round (of the coupler on the rocker: action and reaction)."
+                        if comp == own and not param and abs(c + 1) < 1e-9 else "")
+            return (f"Your {name} is the multiplier of the loop closure {closure}, not of phi "
+                    "as Question 1 writes it: the multipliers belong to the closure they multiply "
+                    "(J^T lambda is the same force for phi' = C phi with lambda' = C^-T lambda), "
+                    "so they scale, change sign or swap with it. Question 1 accepts "
+                    f"{closure} as the same loop, but the lambda this question asks for (the force "
+                    "of the rocker on the coupler at B) is that of phi = (crank-coupler route) - "
+                    "(ground-rocker route), unscaled, x then y: if that is the form of your phi at "
+                    f"Question 1, write it as the question does and solve again.{sign_too}")
     return None
 
 
@@ -817,8 +898,8 @@ DOCS["loop_closure"] = """Check loop-closure equations ``phi(q) = 0`` of a close
     ...        L1*sp.sin(th1) + L2*sp.sin(th2) - L3*sp.sin(th3)]
     >>> print(loop_closure(phi, cl.four_bar()))
     ✓ loop closure: correct.
-    >>> print(loop_closure([-phi[1], -phi[0]], cl.four_bar()).message)
-    correct: in the other order (your row 0 is the model's y equation) and written the other way round (-phi).
+    >>> print(loop_closure([-phi[1], -phi[0]], cl.four_bar()).message)  # doctest: +ELLIPSIS
+    correct: in the other order (your row 0 is the model's y equation) and written the other way round (-phi). Note that the multipliers lambda ...
     >>> wrong = [e.subs(L3, -L3) for e in phi]
     >>> print(loop_closure(wrong, cl.four_bar()).diagnosis)  # doctest: +ELLIPSIS
     Your loop closure matches the model in which the rocker's vector O4 -> B is added ...
