@@ -124,6 +124,8 @@ def _unsound(e):
            ("(q - 1) factor", row0(q[0] - 1), "vanishes"),
            ("(q - 1)**2 factor", (q[-1] - 1) ** 2 * one, "vanishes"),
            ("1/cos(q) factor", one / sp.cos(q[-1]), "infinite"),
+           ("1/(q - 1)**2 factor (a pole, no sign change)", one / (q[-1] - 1) ** 2, "infinite"),
+           ("(q - 1) factor on every row", (q[-1] - 1) * one, "vanishes"),
            ("time factor", sp.Symbol("t") * one, "contains the time")]
     if model.inputs:
         r = sp.Symbol(cl.to_plain(model.inputs[0]).name)
@@ -165,7 +167,7 @@ def test_unsound_transformations_fail_and_say_why(eoms, name):
         if result.status != "fail" or words not in result.message:
             wrong.append((label, result.status, result.text()))
     COUNTS[("unsound", name)] = len(cases)
-    assert len(cases) >= 9
+    assert len(cases) >= 11
     assert not wrong, wrong
 
 

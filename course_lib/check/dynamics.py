@@ -27,7 +27,7 @@ import sympy as sp
 from ..models.mutations import Mutation
 from .compare import close, compile_answer
 from .diagnose import describe_full, describe_match, entry_notes, join, mutation_candidates
-from .evaluate import split, stack
+from .evaluate import Program, split, stack
 from .normalize import AnswerError, Table, as_square, as_vector, check_names, residual, to_table
 from .result import make_result as _result
 
@@ -159,7 +159,9 @@ def _acceleration_blocks(env, accs):
 def _coefficients(prog, env, accs):
     """``A`` (n, n, N) of the answer ``R = A q'' + b`` at ``env``."""
     n = len(accs)
-    values = prog.run(stack(_acceleration_blocks(env, accs)), magnitudes=False)[0]
+    # plain float evaluation (Program.run): the soundness probes look for where the answer's
+    # coefficients vanish, not at cancellation in its values (AnswerProgram's mpmath recheck)
+    values = Program.run(prog, stack(_acceleration_blocks(env, accs)), magnitudes=False)[0]
     parts = split(values, n + 1)
     with np.errstate(all="ignore"):
         return np.stack([parts[1 + j] - parts[0] for j in range(n)], axis=1)
@@ -330,13 +332,16 @@ def _sweeps(prog, ref, accs, physical, details):
 
 
 def _line_zero(prog, ref, accs, point, q, grid, d):
-    """(x, "zero" | "infinite") of the first zero or pole of det P along a sweep, or None."""
+    """(x, "zero" | "infinite") of the first zero or pole of det P along a sweep, or None.
+
+    Judged on ``|det P|^(1/n)``, the size of a factor common to all rows, so that a factor
+    vanishing on every row of many rows is as sharp as on one."""
     finite = np.isfinite(d)
     if not finite.any():
         return None
     if not finite.all():
         return float(grid[np.flatnonzero(~finite)[0]]), "infinite"
-    a = np.abs(d)
+    a = np.abs(d) ** (1.0 / ref.n)
     typical = float(np.median(a))
     if typical == 0:
         return float(grid[np.argmin(a)]), "zero"
@@ -348,9 +353,24 @@ def _line_zero(prog, ref, accs, point, q, grid, d):
     flips = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
     if flips.size:
         k = int(min(flips, key=lambda j: _nicest((grid[j] + grid[j + 1]) / 2)))
-        x, value = _bisect(prog, ref, accs, point, q, grid[k], grid[k + 1], d[k])
-        return x, ("zero" if abs(value) <= typical else "infinite")
-    return _near_zero(prog, ref, accs, point, q, grid, d, typical)
+        x, value = _zoom(prog, ref, accs, point, q, grid[k], grid[k + 1], "flip")
+        return x, ("zero" if value <= typical else "infinite")
+    # a zero or a pole that does not change sign (a squared factor, or a factor on each of an
+    # even number of rows): the most extreme local minimum and maximum, refined
+    for what, sign, limit in (("min", 1.0, 0.1), ("max", -1.0, 10.0)):
+        b = sign * a
+        inner = np.flatnonzero((b[1:-1] <= b[:-2]) & (b[1:-1] <= b[2:])) + 1
+        if not inner.size:
+            continue
+        k = int(inner[np.argmin(b[inner])])
+        if sign * a[k] > sign * limit * typical:
+            continue
+        x, value = _zoom(prog, ref, accs, point, q, grid[k - 1], grid[k + 1], what)
+        if what == "min" and value <= 1e-6 * typical:
+            return x, "zero"
+        if what == "max" and value >= 1e6 * typical:
+            return x, "infinite"
+    return None
 
 
 def _nicest(x):
@@ -363,41 +383,32 @@ def _det_at(prog, ref, accs, point, q, xs):
     return _det(P)
 
 
-def _bisect(prog, ref, accs, point, q, lo, hi, d_lo):
-    for _ in range(50):
-        mid = (lo + hi) / 2
-        d_mid = _det_at(prog, ref, accs, point, q, [mid])[0]
-        if not np.isfinite(d_mid):
-            return mid, np.inf
-        if np.sign(d_mid) == np.sign(d_lo):
-            lo, d_lo = mid, d_mid
-        else:
-            hi = mid
-    return (lo + hi) / 2, d_lo
-
-
-def _near_zero(prog, ref, accs, point, q, grid, d, big):
-    """A zero that does not change sign (a squared factor): refine the smallest local minimum of
-    |det P| by golden-section search."""
-    a = np.abs(d)
-    inner = np.flatnonzero((a[1:-1] <= a[:-2]) & (a[1:-1] <= a[2:])) + 1
-    if not inner.size:
-        return None
-    k = int(inner[np.argmin(a[inner])])
-    if a[k] > 1e-2 * big:
-        return None
-    lo, hi = grid[k - 1], grid[k + 1]
-    ratio = (np.sqrt(5) - 1) / 2
-    for _ in range(60):
-        x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-        f1, f2 = np.abs(_det_at(prog, ref, accs, point, q, [x1, x2]))
-        if f1 < f2:
-            hi = x2
-        else:
-            lo = x1
+def _zoom(prog, ref, accs, point, q, lo, hi, what, rounds=5, points=33):
+    """Narrow [lo, hi] to the sign change of det P (``what="flip"``) or to the minimum
+    (``"min"``) or maximum (``"max"``) of ``|det P|^(1/n)`` on finer and finer grids (one
+    evaluation per round):
+    ``(x, |det P|^(1/n) there)``."""
     x = (lo + hi) / 2
-    value = abs(_det_at(prog, ref, accs, point, q, [x])[0])
-    return (x, "zero") if value <= _ZERO * big else None
+    for _ in range(rounds):
+        xs = np.linspace(lo, hi, points)
+        d = _det_at(prog, ref, accs, point, q, xs)
+        a = np.abs(d) ** (1.0 / ref.n)
+        if not np.isfinite(d).all():
+            k = int(np.flatnonzero(~np.isfinite(d))[0])
+            return float(xs[k]), np.inf
+        if what == "flip":
+            flips = np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))
+            if not flips.size:
+                break
+            k = int(flips[0])
+            lo, hi = xs[k], xs[k + 1]
+            x = float(xs[k] if a[k] < a[k + 1] else xs[k + 1])
+        else:
+            k = int(np.argmin(a) if what == "min" else np.argmax(a))
+            lo, hi = xs[max(k - 1, 0)], xs[min(k + 1, points - 1)]
+            x = float(xs[k])
+    value = abs(_det_at(prog, ref, accs, point, q, [x])[0]) ** (1.0 / ref.n)
+    return x, value
 
 
 def _dead_rows(prog, ref, accs, point, q, x, Aline):
