@@ -209,9 +209,9 @@ def _unsound(prog, ref, A, details):
     accs = ref.accelerations
     P, _, physical = _combination(prog, ref, env, accs)
     P = P[..., physical]
-    for words, names, at in (("the rates", _rate_names(ref, env), "at rest"),
-                             ("the inputs", list(ref.inputs), "where the inputs are zero"),
-                             ("the time", ["t"], "at t = 0")):
+    for words, names, at in (("the rates", _rate_names(ref, env), "at rest, for one"),
+                             ("the inputs", list(ref.inputs), "with no input"),
+                             ("the time", ["t"], "at the start")):
         names = [k for k in names if k in prog.names]
         if not names:
             continue
@@ -232,8 +232,10 @@ def _depends_on(prog, ref, env, accs, P, names, words, at, details):
     rows = [int(i) for i in np.flatnonzero((~np.isfinite(diff) | (diff > 1e-7)).any(axis=1))]
     if not rows:
         return None
+    if len(names) > 1:  # which of them the factor holds (the forcing may hold all)
+        names = [k for k in names if _changes(prog, ref, env, accs, P, [k])] or names
     shown = join(names)
-    details["unsound"] = {"depends_on": words, "rows": rows}
+    details["unsound"] = {"depends_on": words, "rows": rows, "names": names}
     if len(rows) < ref.n:
         which = f"equation {rows[0]} is" if len(rows) == 1 else \
             f"{join(f'equation {k}' for k in rows)} are"
@@ -241,7 +243,7 @@ def _depends_on(prog, ref, env, accs, P, names, words, at, details):
         which = "your equation is" if ref.n == 1 else "your equations are"
     dead = not np.isfinite(A0).all() or _singular(A0)
     if dead:
-        consequence = (f"{at} ({', '.join(f'{k} = 0' for k in names)}) "
+        consequence = (f"where {', '.join(f'{k} = 0' for k in names)} ({at}) "
                        f"{'it says' if which.endswith(' is') else 'they say'} "
                        "nothing about the accelerations")
     else:
@@ -253,6 +255,15 @@ def _depends_on(prog, ref, env, accs, P, names, words, at, details):
     return (f"{which} the model's multiplied by a factor that contains {words} ({shown}): "
             f"{consequence}.{hint} Divide the factor out (write the equations from Lagrange's "
             "d/dt(dL/dq') - dL/dq = Q, one per coordinate).", rows)
+
+
+def _changes(prog, ref, env, accs, P, names):
+    """Whether P changes when ``names`` are set to zero."""
+    P0, _, physical = _combination(prog, ref, {**env, **{k: 0 * env[k] for k in names}}, accs)
+    scale = np.abs(P).max(axis=(0, 1)) + 1e-300
+    with np.errstate(all="ignore"):
+        diff = np.abs(P0[..., physical] - P).max(axis=(0, 1)) / scale
+    return bool((~np.isfinite(diff) | (diff > 1e-7)).any())
 
 
 def _det(P):
