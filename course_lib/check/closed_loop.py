@@ -698,17 +698,22 @@ def _other_closure(cref, name, S, details):
             c = 1.0 / k0                       # phi' = c phi / param
             closure = _closure_text(c, param, comp != own)
             details["matched"] = f"closure:{closure}"
-            sign_too = (" If your phi is the model's, your lambda is instead the force the other "
-                        "way round (of the coupler on the rocker: action and reaction)."
-                        if comp == own and not param and abs(c + 1) < 1e-9 else "")
+            sign_too = ""
+            if comp == own and not param and abs(c + 1) < 1e-9:
+                sign_too = (" If your phi is the model's, your lambda is instead the force the "
+                            "other way round (of the coupler on the rocker: action and reaction).")
+            elif comp != own and not param and abs(c - 1) < 1e-9:
+                other = next(k for k, v in _MULTIPLIER_OUTPUTS.items() if v == comp)
+                sign_too = (f" If your phi is the model's, you gave {other} (the multiplier of "
+                            f"the other row, {comp}) for {name}.")
             return (f"Your {name} is the multiplier of the loop closure {closure}, not of phi "
                     "as Question 1 writes it: the multipliers belong to the closure they multiply "
                     "(J^T lambda is the same force for phi' = C phi with lambda' = C^-T lambda), "
                     "so they scale, change sign or swap with it. Question 1 accepts "
                     f"{closure} as the same loop, but the lambda this question asks for (the force "
                     "of the rocker on the coupler at B) is that of phi = (crank-coupler route) - "
-                    "(ground-rocker route), unscaled, x then y: if that is the form of your phi at "
-                    f"Question 1, write it as the question does and solve again.{sign_too}")
+                    f"(ground-rocker route), unscaled, x then y: if your phi at Question 1 is "
+                    f"{closure}, write it as the question does and solve again.{sign_too}")
     return None
 
 
