@@ -323,3 +323,22 @@ def test_loop_closure_pass_message_warns_about_the_multipliers():
     r = check.loop_closure([-p for p in phi], model)
     assert r.status == "pass" and "multipliers" in r.message, r.text()
     assert "multipliers" not in check.loop_closure(phi, model).message
+
+
+# --- stage 03: a loop closure times a factor that vanishes on the loop ------------------------------------
+def test_loop_closure_times_a_vanishing_factor_fails():
+    model = cl.four_bar()
+    phi = [cl.to_plain(model.outputs["phi_x"]), cl.to_plain(model.outputs["phi_y"])]
+    th1 = sp.Symbol("theta1")
+    for factor, where in ((th1 - 1, "theta1 = 57.3 deg"), (sp.cos(th1), "theta1 = 90 deg")):
+        r = check.loop_closure([phi[0] * factor, phi[1]], model)
+        assert r.status == "fail", r.text()
+        assert "vanishes" in r.message and where in r.message, r.message
+        J = sp.Matrix(phi).jacobian(sp.symbols("theta1:4"))
+        r = check.constraint_jacobian(sp.Matrix([J[0, :] * factor, J[1, :]]), model)
+        assert r.status == "fail" and "vanishes" in r.message, r.text()
+    # a factor nonzero everywhere is the same closure
+    assert check.loop_closure([phi[0] * (2 + sp.cos(th1)), phi[1]], model).status == "pass"
+    J = sp.Matrix(phi).jacobian(sp.symbols("theta1:4"))
+    assert check.constraint_jacobian(sp.Matrix([J[0, :] * (2 + sp.cos(th1)), J[1, :]]),
+                                     model).status == "pass"

@@ -123,13 +123,14 @@ def test_loop_closure_wrong_orientation_is_diagnosed(model, k, words):
 
 
 def test_loop_closure_that_vanishes_but_does_not_define_the_loop(model):
-    r = check.loop_closure([PHI[0]**2 + PHI[1]**2, PHI[1]], model)
-    assert r.status == "pass"   # the second row and the first's zero set: rank 2 still
-    r = check.loop_closure([PHI[0]**2 + PHI[1]**2, PHI[0]**2], model)
-    assert r.status == "fail"
-    assert r.message.startswith("your equations vanish where the loop closes but do not "
-                                "define the loop")
-    assert "phi_x**2 + phi_y**2" in r.diagnosis
+    # the same zeros, but d(phi_x**2 + phi_y**2)/dq = 2 phi_x dphi_x/dq + ... = 0 on the loop:
+    # rank 1 with either second row (the first once passed by a finite-difference accident)
+    for answer in ([PHI[0]**2 + PHI[1]**2, PHI[1]], [PHI[0]**2 + PHI[1]**2, PHI[0]**2]):
+        r = check.loop_closure(answer, model)
+        assert r.status == "fail"
+        assert r.message.startswith("your equations vanish where the loop closes but do not "
+                                    "define the loop")
+        assert "phi_x**2 + phi_y**2" in r.diagnosis
 
 
 @pytest.mark.parametrize("answer, status, text", [

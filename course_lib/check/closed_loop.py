@@ -56,6 +56,7 @@ from ..symbols import to_plain
 from .compare import close, compile_answer
 from .derived import constraint_jacobian_at
 from .diagnose import describe_match, join
+from .evaluate import Program
 from .normalize import AnswerError, check_names, to_table
 from .questions import forbidden_names, judge_entries, read_answer
 from .reference import Reference, model_key
@@ -246,12 +247,16 @@ def _equations(answer):
     return answer
 
 
-def _student_jacobian(prog, env, q):
+def _student_jacobian(prog, env, q, *, plain=False):
+    """d(answer)/dq by central differences; ``plain``: float evaluation only (no mpmath recheck
+    of the cancellation that every closure shows on the loop: the probes of a sweep)."""
+    run = (lambda e: Program.run(prog, e, magnitudes=False)[0]) if plain else \
+        (lambda e: prog.run(e, magnitudes=False)[0])
     cols = []
     for name in q:
         h = _FD * np.maximum(1.0, np.abs(env[name]))
-        up = prog.run({**env, name: env[name] + h}, magnitudes=False)[0]
-        dn = prog.run({**env, name: env[name] - h}, magnitudes=False)[0]
+        up = run({**env, name: env[name] + h})
+        dn = run({**env, name: env[name] - h})
         cols.append((up - dn) / (2 * h))
     return np.stack(cols, axis=1)  # (rows, n, N)
 
@@ -272,6 +277,77 @@ def _same_row_space(Js, Jm):
         sab = np.linalg.svd(np.vstack([A, B]), compute_uv=False)
         out.append(len(sb) >= m and sb[m - 1] > 1e-6 and (len(sab) <= m or sab[m] < 1e-5))
     return np.array(out)
+
+
+def _loop_sweep(cref, bases=3, points=181):
+    """Closed configurations along the crank's whole range, both branches, at the parameters of
+    the first sample points: ``[(env, branch, k)]`` (each env ``points`` long)."""
+    out = []
+    env = cref.env
+    for k in range(min(bases, cref.samples)):
+        geo = _geometry(env, k)
+        lo, hi = kin.crank_range(geo)
+        if hi - lo < 1e-6:
+            continue
+        span = np.linspace(lo, hi, points)[1:-1]              # the toggle positions excluded
+        crank = np.concatenate([span, -span[::-1]]) if lo > 0 or hi < np.pi else \
+            np.linspace(-np.pi, np.pi, 2 * points)
+        for branch in _BRANCHES:
+            pos = kin.position(geo, crank, branch=branch)
+            line = {name: np.repeat(np.asarray(v)[k:k + 1], len(crank), axis=0)
+                    for name, v in env.items()}
+            for j, name in enumerate(cref.q):
+                line[name] = np.asarray(pos.angles)[:, j]
+            out.append((line, branch, k))
+    return out
+
+
+def _vanishing_on_loop(cref, opts, student_jacobian):
+    """Where the student's closure (or Jacobian) is the model's times a matrix C(q) that is
+    singular on the loop: (theta1 in deg, branch) or None. On the loop ``J_s = C J_m``, so
+    ``C = J_s J_m^+``; a zero or sign change of det C along the crank's range is where the
+    answer's rows no longer span the constraint directions (a factor such as ``theta1 - 1``)."""
+    m = cref.constraint_count()
+    for env, branch, _ in _loop_sweep(cref):
+        Jm = constraint_jacobian_at(cref, opts, env).reshape(m, len(cref.q), -1)
+        Js = student_jacobian(env)
+        norms = np.linalg.norm(Js, axis=1)                       # (rows, N)
+        with np.errstate(all="ignore"):
+            if np.median(norms.min(axis=0) / norms.max(axis=0)) < 1e-6:
+                return "degenerate"  # a row whose gradient vanishes all along the loop
+            C = np.einsum("ijn,njk->nik", Js, np.linalg.pinv(np.moveaxis(Jm, -1, 0)))
+            d = np.linalg.det(C)
+        if not np.isfinite(d).all():
+            k = int(np.flatnonzero(~np.isfinite(d))[0])
+            return float(np.degrees(env[cref.q[0]][k])), branch
+        a = np.abs(d) ** (1.0 / m)
+        typical = float(np.median(a))
+        if typical == 0:
+            continue
+        theta = env[cref.q[0]]
+        small = np.flatnonzero(a <= 1e-9 * typical)
+        steps = np.abs(np.diff(theta)) < 0.5            # neighbours along the sweep
+        flips = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & steps)
+        if small.size:
+            k = int(small[0])
+        elif flips.size:
+            k = int(flips[0])
+            # the zero between the two neighbours, linearly
+            w = d[k] / (d[k] - d[k + 1])
+            return float(np.degrees(theta[k] + w * (theta[k + 1] - theta[k]))), branch
+        else:
+            continue
+        return float(np.degrees(theta[k])), branch
+    return None
+
+
+def _vanishing_message(what, at):
+    deg, branch = at
+    return (f"your {what} is the model's multiplied by a factor that vanishes on the loop, at "
+            f"theta1 = {deg:.4g} deg ({branch} branch): there it no longer gives the constraint "
+            "directions (its Jacobian loses rank), so the multipliers and the constraint forces "
+            "are undefined. Multiply a closure only by factors that are nonzero everywhere (a "
+            "constant, a length); divide it out.")
 
 
 def _combination(S, R):
@@ -349,7 +425,10 @@ def judge_loop_closure(kind, answer, ref, opts, meta):
                            diagnosis=diagnosis, details=details)
     Jm = constraint_jacobian_at(cref, opts, cref.env).reshape(m, len(cref.q), -1)
     Js = _student_jacobian(prog, cref.env, cref.q)
-    if not _same_row_space(Js, Jm).all():
+    spans = bool(_same_row_space(Js, Jm).all())
+    at = _vanishing_on_loop(cref, opts, lambda env: _student_jacobian(
+        prog, env, cref.q, plain=True)) if spans else None
+    if not spans or at == "degenerate":
         return make_result(
             "fail", "your equations vanish where the loop closes but do not define the loop: "
                     "their Jacobian d(your phi)/dq does not have the rank of the model's there.",
@@ -359,6 +438,9 @@ def judge_loop_closure(kind, answer, ref, opts, meta):
                       "phi_x**2 + phi_y**2, or the same equation twice, has the same zeros but "
                       "no longer gives the constraint forces (its derivatives vanish or repeat "
                       "on the loop).")
+    if at is not None:
+        details["vanishes_at"] = {"theta1_deg": at[0], "branch": at[1]}
+        return make_result("fail", _vanishing_message(kind.label, at), meta, details=details)
     C = _combination(S_off, R_off)
     how = _convention(C) if C is not None else (
         "an equivalent set: it vanishes exactly where the model's loop closes, and its Jacobian "
@@ -398,6 +480,15 @@ def jacobian_judge(base_judge):
             table = prog = None
         if prog is not None and not transposed and table.shape[0] == ref.constraint_count() \
                 and _spans_on_the_loop(prog, ref, opts):
+            n_q = len(ref.q)
+            at = _vanishing_on_loop(ref, opts, lambda env: Program.run(
+                prog, env, magnitudes=False)[0].reshape(ref.constraint_count(), n_q, -1))
+            if at == "degenerate":
+                return result
+            if at is not None:
+                return make_result("fail", _vanishing_message(kind.label, at), meta,
+                                   details=dict(result.details, vanishes_at={
+                                       "theta1_deg": at[0], "branch": at[1]}))
             return make_result(
                 "pass", "correct on the loop: where the loop closes your rows span the same "
                         "directions as the model's d phi/dq (the Jacobian of an equivalent loop "
