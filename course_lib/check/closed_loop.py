@@ -56,6 +56,7 @@ from ..symbols import to_plain
 from .compare import close, compile_answer
 from .derived import constraint_jacobian_at
 from .diagnose import describe_match, join, number_match
+from .evaluate import Program
 from .normalize import AnswerError, check_names, to_table
 from .questions import forbidden_names, judge_entries, read_answer
 from .reference import Reference, model_key
@@ -246,12 +247,16 @@ def _equations(answer):
     return answer
 
 
-def _student_jacobian(prog, env, q):
+def _student_jacobian(prog, env, q, *, plain=False):
+    """d(answer)/dq by central differences; ``plain``: float evaluation only (no mpmath recheck
+    of the cancellation that every closure shows on the loop: the probes of a sweep)."""
+    run = (lambda e: Program.run(prog, e, magnitudes=False)[0]) if plain else \
+        (lambda e: prog.run(e, magnitudes=False)[0])
     cols = []
     for name in q:
         h = _FD * np.maximum(1.0, np.abs(env[name]))
-        up = prog.run({**env, name: env[name] + h}, magnitudes=False)[0]
-        dn = prog.run({**env, name: env[name] - h}, magnitudes=False)[0]
+        up = run({**env, name: env[name] + h})
+        dn = run({**env, name: env[name] - h})
         cols.append((up - dn) / (2 * h))
     return np.stack(cols, axis=1)  # (rows, n, N)
 
@@ -272,6 +277,77 @@ def _same_row_space(Js, Jm):
         sab = np.linalg.svd(np.vstack([A, B]), compute_uv=False)
         out.append(len(sb) >= m and sb[m - 1] > 1e-6 and (len(sab) <= m or sab[m] < 1e-5))
     return np.array(out)
+
+
+def _loop_sweep(cref, bases=3, points=181):
+    """Closed configurations along the crank's whole range, both branches, at the parameters of
+    the first sample points: ``[(env, branch, k)]`` (each env ``points`` long)."""
+    out = []
+    env = cref.env
+    for k in range(min(bases, cref.samples)):
+        geo = _geometry(env, k)
+        lo, hi = kin.crank_range(geo)
+        if hi - lo < 1e-6:
+            continue
+        span = np.linspace(lo, hi, points)[1:-1]              # the toggle positions excluded
+        crank = np.concatenate([span, -span[::-1]]) if lo > 0 or hi < np.pi else \
+            np.linspace(-np.pi, np.pi, 2 * points)
+        for branch in _BRANCHES:
+            pos = kin.position(geo, crank, branch=branch)
+            line = {name: np.repeat(np.asarray(v)[k:k + 1], len(crank), axis=0)
+                    for name, v in env.items()}
+            for j, name in enumerate(cref.q):
+                line[name] = np.asarray(pos.angles)[:, j]
+            out.append((line, branch, k))
+    return out
+
+
+def _vanishing_on_loop(cref, opts, student_jacobian):
+    """Where the student's closure (or Jacobian) is the model's times a matrix C(q) that is
+    singular on the loop: (theta1 in deg, branch) or None. On the loop ``J_s = C J_m``, so
+    ``C = J_s J_m^+``; a zero or sign change of det C along the crank's range is where the
+    answer's rows no longer span the constraint directions (a factor such as ``theta1 - 1``)."""
+    m = cref.constraint_count()
+    for env, branch, _ in _loop_sweep(cref):
+        Jm = constraint_jacobian_at(cref, opts, env).reshape(m, len(cref.q), -1)
+        Js = student_jacobian(env)
+        norms = np.linalg.norm(Js, axis=1)                       # (rows, N)
+        with np.errstate(all="ignore"):
+            if np.median(norms.min(axis=0) / norms.max(axis=0)) < 1e-6:
+                return "degenerate"  # a row whose gradient vanishes all along the loop
+            C = np.einsum("ijn,njk->nik", Js, np.linalg.pinv(np.moveaxis(Jm, -1, 0)))
+            d = np.linalg.det(C)
+        if not np.isfinite(d).all():
+            k = int(np.flatnonzero(~np.isfinite(d))[0])
+            return float(np.degrees(env[cref.q[0]][k])), branch
+        a = np.abs(d) ** (1.0 / m)
+        typical = float(np.median(a))
+        if typical == 0:
+            continue
+        theta = env[cref.q[0]]
+        small = np.flatnonzero(a <= 1e-9 * typical)
+        steps = np.abs(np.diff(theta)) < 0.5            # neighbours along the sweep
+        flips = np.flatnonzero((np.sign(d[:-1]) != np.sign(d[1:])) & steps)
+        if small.size:
+            k = int(small[0])
+        elif flips.size:
+            k = int(flips[0])
+            # the zero between the two neighbours, linearly
+            w = d[k] / (d[k] - d[k + 1])
+            return float(np.degrees(theta[k] + w * (theta[k + 1] - theta[k]))), branch
+        else:
+            continue
+        return float(np.degrees(theta[k])), branch
+    return None
+
+
+def _vanishing_message(what, at):
+    deg, branch = at
+    return (f"your {what} is the model's multiplied by a factor that vanishes on the loop, at "
+            f"theta1 = {deg:.4g} deg ({branch} branch): there it no longer gives the constraint "
+            "directions (its Jacobian loses rank), so the multipliers and the constraint forces "
+            "are undefined. Multiply a closure only by factors that are nonzero everywhere (a "
+            "constant, a length); divide it out.")
 
 
 def _combination(S, R):
@@ -305,6 +381,13 @@ def _convention(C):
         texts.append("scaled (" + ", ".join(f"row {i} times {f:.4g}" for i, f in
                                             enumerate(factors) if abs(f - 1) > 1e-9) + ")")
     return join(texts) if texts else "the model's equations"
+
+
+#: Said with a loop closure that passes in another form than the model's.
+MULTIPLIER_NOTE = ("Note that the multipliers lambda of M q'' = forcing + J^T lambda belong to the "
+                   "closure they multiply: with this form they come out scaled (or reordered) "
+                   "with it; where the multipliers are asked for, use phi as the question "
+                   "writes it.")
 
 
 def judge_loop_closure(kind, answer, ref, opts, meta):
@@ -342,7 +425,10 @@ def judge_loop_closure(kind, answer, ref, opts, meta):
                            diagnosis=diagnosis, details=details)
     Jm = constraint_jacobian_at(cref, opts, cref.env).reshape(m, len(cref.q), -1)
     Js = _student_jacobian(prog, cref.env, cref.q)
-    if not _same_row_space(Js, Jm).all():
+    spans = bool(_same_row_space(Js, Jm).all())
+    at = _vanishing_on_loop(cref, opts, lambda env: _student_jacobian(
+        prog, env, cref.q, plain=True)) if spans else None
+    if not spans or at == "degenerate":
         return make_result(
             "fail", "your equations vanish where the loop closes but do not define the loop: "
                     "their Jacobian d(your phi)/dq does not have the rank of the model's there.",
@@ -352,12 +438,15 @@ def judge_loop_closure(kind, answer, ref, opts, meta):
                       "phi_x**2 + phi_y**2, or the same equation twice, has the same zeros but "
                       "no longer gives the constraint forces (its derivatives vanish or repeat "
                       "on the loop).")
+    if at is not None:
+        details["vanishes_at"] = {"theta1_deg": at[0], "branch": at[1]}
+        return make_result("fail", _vanishing_message(kind.label, at), meta, details=details)
     C = _combination(S_off, R_off)
     how = _convention(C) if C is not None else (
         "an equivalent set: it vanishes exactly where the model's loop closes, and its Jacobian "
         "has the same row space there")
     details["convention"] = how
-    text = "correct." if how == "the model's equations" else f"correct: {how}."
+    text = "correct." if how == "the model's equations" else f"correct: {how}. {MULTIPLIER_NOTE}"
     return make_result("pass", text, meta, equivalent=True, details=details)
 
 
@@ -391,6 +480,15 @@ def jacobian_judge(base_judge):
             table = prog = None
         if prog is not None and not transposed and table.shape[0] == ref.constraint_count() \
                 and _spans_on_the_loop(prog, ref, opts):
+            n_q = len(ref.q)
+            at = _vanishing_on_loop(ref, opts, lambda env: Program.run(
+                prog, env, magnitudes=False)[0].reshape(ref.constraint_count(), n_q, -1))
+            if at == "degenerate":
+                return result
+            if at is not None:
+                return make_result("fail", _vanishing_message(kind.label, at), meta,
+                                   details=dict(result.details, vanishes_at={
+                                       "theta1_deg": at[0], "branch": at[1]}))
             return make_result(
                 "pass", "correct on the loop: where the loop closes your rows span the same "
                         "directions as the model's d phi/dq (the Jacobian of an equivalent loop "
@@ -566,6 +664,11 @@ def output_judge(base_judge):
     return judge
 
 
+_MULTIPLIERS = ("lambda1", "lambda2")
+#: The outputs that are the multipliers themselves (their answer is the solved expression).
+_MULTIPLIER_OUTPUTS = {"lambda_x": "lambda1", "lambda_y": "lambda2"}
+
+
 def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
     """The judge of ``pin_force``: a pin force on the model's motion (lambda allowed)."""
     _require_loop(ref, answer)
@@ -586,6 +689,16 @@ def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
     check_names(prog, cref)
     details = {"method": "numeric (on the model's motion, on the loop)",
                "samples": cref.samples, "rtol": opts["rtol"]}
+    unknowns = sorted(prog.names & set(_MULTIPLIERS))
+    if name in _MULTIPLIER_OUTPUTS and unknowns:
+        details["unknowns"] = unknowns
+        return make_result(
+            "fail", f"your {name} is written with {join(unknowns)}, the unknowns themselves: "
+                    f"{name} is what {_MULTIPLIER_OUTPUTS[name]} is, so an answer in terms of the "
+                    "multipliers is not an answer. Solve the rows of theta2 and theta3 (they hold "
+                    "no tau) for lambda1 and lambda2, e.g. sp.solve(rows[1:], [lam1, lam2], "
+                    f"dict=True), and give the solution for {_MULTIPLIER_OUTPUTS[name]}.",
+            meta, wrong=[(0, 0)], details=details)
     env = cref.env
     S, S_mag = prog.run(env)
     R, R_mag = cref.output_program(name).run(env)
@@ -605,6 +718,10 @@ def judge_pin_force(kind, answer, ref, opts, meta, *, any_output=False):
 
 def _pin_diagnosis(cref, name, forces, S, S_mag, details):
     env = cref.env
+    if name in _MULTIPLIER_OUTPUTS:
+        scaled = _other_closure(cref, name, S, details)
+        if scaled is not None:
+            return scaled
     for other in [name] + [f for f in forces if f != name]:
         R = cref.output_program(other).run(env, magnitudes=False)[0]
         for sign in ((-1.0,) if other == name else (1.0, -1.0)):
@@ -628,6 +745,66 @@ def _pin_diagnosis(cref, name, forces, S, S_mag, details):
         if close(R, np.abs(R), S, S_mag)[0].all():
             details["matched"] = mut.key
             return describe_match(name, mut)
+    return None
+
+
+def _factor_text(k):
+    """A constant as a student would write it (2, 1/2, -1, 0.3333)."""
+    for den in (1, 2, 3, 4, 5, 10):
+        num = k * den
+        if abs(num - round(num)) < 1e-9 * max(1.0, abs(num)):
+            num = int(round(num))
+            return str(num) if den == 1 else f"{num}/{den}"
+    return f"{k:.4g}"
+
+
+def _closure_text(c, param, swapped):
+    """How phi' = c * phi / param (rows swapped) reads: "-phi", "2*phi", "phi/L2"."""
+    base = "phi" if not swapped else "phi with its rows swapped (y first)"
+    text = {"1": base, "-1": f"-{base}"}.get(_factor_text(c), f"{_factor_text(c)}*{base}")
+    if param:
+        text = f"({text})/{param}" if swapped else f"{text}/{param}"
+    return text
+
+
+def _other_closure(cref, name, S, details):
+    """The diagnosis of a multiplier that belongs to another form of the loop closure, one that
+    Question 1 accepts: phi' = C phi with C = c I / p (a constant, a sign, a length) or the rows
+    swapped gives lambda' = C^-T lambda, i.e. the model's multiplier of that row times p / c."""
+    env = cref.env
+    own = _MULTIPLIER_OUTPUTS[name]
+    for comp in (own,) + tuple(m for m in _MULTIPLIERS if m != own):
+        R = np.asarray(env[comp], dtype=float)
+        with np.errstate(all="ignore"):
+            ratio = np.real(S[0]) / R
+        for param in ("",) + _LENGTHS:
+            k = ratio / env[param] if param else ratio
+            if not np.isfinite(k).all() or abs(k[0]) < 1e-12:
+                continue
+            if not np.allclose(k, k[0], rtol=1e-7, atol=0):
+                continue
+            k0 = float(np.median(k))
+            if comp == own and not param and abs(k0 - 1) < 1e-9:
+                return None  # the model's own multiplier: not this diagnosis
+            c = 1.0 / k0                       # phi' = c phi / param
+            closure = _closure_text(c, param, comp != own)
+            details["matched"] = f"closure:{closure}"
+            sign_too = ""
+            if comp == own and not param and abs(c + 1) < 1e-9:
+                sign_too = (" If your phi is the model's, your lambda is instead the force the "
+                            "other way round (of the coupler on the rocker: action and reaction).")
+            elif comp != own and not param and abs(c - 1) < 1e-9:
+                other = next(k for k, v in _MULTIPLIER_OUTPUTS.items() if v == comp)
+                sign_too = (f" If your phi is the model's, you gave {other} (the multiplier of "
+                            f"the other row, {comp}) for {name}.")
+            return (f"Your {name} is the multiplier of the loop closure {closure}, not of phi "
+                    "as Question 1 writes it: the multipliers belong to the closure they multiply "
+                    "(J^T lambda is the same force for phi' = C phi with lambda' = C^-T lambda), "
+                    "so they scale, change sign or swap with it. Question 1 accepts "
+                    f"{closure} as the same loop, but the lambda this question asks for (the force "
+                    "of the rocker on the coupler at B) is that of phi = (crank-coupler route) - "
+                    f"(ground-rocker route), unscaled, x then y: if your phi at Question 1 is "
+                    f"{closure}, write it as the question does and solve again.{sign_too}")
     return None
 
 
@@ -709,7 +886,7 @@ LOOP_QUANTITIES = {
 
 def judge_loop_quantity(kind, answer, ref, opts, meta):
     """The judge of ``loop_quantity``: a number, the wrong branch diagnosed."""
-    from .derived import _number, _off_by
+    from .derived import _number, _off_by, rounded_too_coarsely, significant_figures
     _require_loop(ref, answer, number=True)
     name = opts.get("name")
     if name not in LOOP_QUANTITIES:
@@ -732,6 +909,10 @@ def judge_loop_quantity(kind, answer, ref, opts, meta):
     tol = opts["rtol"] * abs(expected) + opts["atol"]
     if abs(value - expected) <= tol:
         return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    coarse = rounded_too_coarsely(value, expected, opts["rtol"], label, unit)
+    if coarse is not None:
+        details["significant_figures"] = significant_figures(opts["rtol"])
+        return make_result("fail", coarse, meta, wrong=[(0, 0)], details=details)
     message = f"your {label} ({value:.6g} {unit}) is not the model's: {_off_by(value, expected)}."
     diagnosis = None
     if opts["diagnose"]:
@@ -817,8 +998,8 @@ DOCS["loop_closure"] = """Check loop-closure equations ``phi(q) = 0`` of a close
     ...        L1*sp.sin(th1) + L2*sp.sin(th2) - L3*sp.sin(th3)]
     >>> print(loop_closure(phi, cl.four_bar()))
     ✓ loop closure: correct.
-    >>> print(loop_closure([-phi[1], -phi[0]], cl.four_bar()).message)
-    correct: in the other order (your row 0 is the model's y equation) and written the other way round (-phi).
+    >>> print(loop_closure([-phi[1], -phi[0]], cl.four_bar()).message)  # doctest: +ELLIPSIS
+    correct: in the other order (your row 0 is the model's y equation) and written the other way round (-phi). Note that the multipliers lambda ...
     >>> wrong = [e.subs(L3, -L3) for e in phi]
     >>> print(loop_closure(wrong, cl.four_bar()).diagnosis)  # doctest: +ELLIPSIS
     Your loop closure matches the model in which the rocker's vector O4 -> B is added ...
