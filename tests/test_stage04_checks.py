@@ -324,3 +324,73 @@ def test_no_traceback_on_the_platform(rrr, kind):
             assert r.status == "unanswered"
         if label == "text":
             assert "text" in r.message, (kind, r.message)
+
+
+# --- soundness (issue 18): a closure holds in every working mode; any consistent row factor -----
+def test_inverse_kinematics_of_one_working_mode_is_no_loop_closure(rrr):
+    """theta1 - IK(+1) vanishes where leg 1 is assembled with its elbow left, not right."""
+    for mode in (1, -1):
+        r = cl.check.leg_closure(TH[0] - leg_angle(0, mode=mode), rrr, leg=1)
+        assert r.status == "fail", r.message
+        assert r.details["matched"] == "one_working_mode"
+        assert f"working mode {mode:+d} only" in r.diagnosis
+
+
+def test_the_closure_of_another_leg_is_named(rrr):
+    r = cl.check.leg_closure(closure_forms(1)["squared"], rrr, leg=1)
+    assert r.status == "fail" and r.details["matched"] == "other_leg"
+    assert "closure of leg 2, not of leg 1" in r.diagnosis
+    assert "identity" not in r.message + (r.diagnosis or "")
+
+
+def textbook_rows():
+    """A_i = [(B_i - C_i)^T, (R b_i) x (B_i - C_i)]: the direction not divided by its length."""
+    A = sp.zeros(3, 3)
+    for i in range(3):
+        C = sp.Matrix(A_PTS[i]) + L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
+        e = platform_joint(i) - C
+        arm = ROT * sp.Matrix(B_PTS[i])
+        A[i, :] = sp.Matrix([[e[0], e[1], arm[0] * e[1] - arm[1] * e[0]]])
+    return A
+
+
+@pytest.mark.parametrize("name, factor, words", [
+    ("half squared closure", sp.Rational(1, 2), "every row is L2 times the library's"),
+    ("3 x squared closure", 3, "every row is 6*L2 times the library's"),
+    ("squared closure / 4", sp.Rational(1, 4), "every row is 0.5*L2 times the library's"),
+])
+def test_any_consistent_constant_row_factor_passes(rrr, name, factor, words):
+    As, Bs = jacobian_rows(squared=True)
+    for J, which in ((factor * As, "A"), (factor * Bs, "B")):
+        r = cl.check.platform_jacobian(J, rrr, matrix=which)
+        assert r.status == "pass", (name, which, r.message)
+        assert words in r.message, r.message
+    r = cl.check.platform_jacobian((factor * As, factor * Bs), rrr, matrix="B")
+    assert r.status == "pass" and words in r.message
+
+
+def test_the_textbook_form_of_a_passes(rrr):
+    r = cl.check.platform_jacobian(textbook_rows(), rrr, matrix="A")
+    assert r.status == "pass", r.message
+    assert "every row is L2 times the library's" in r.message
+
+
+def test_factors_that_differ_between_a_and_b_fail(rrr):
+    A, B = jacobian_rows()
+    As, Bs = jacobian_rows(squared=True)
+    for pair, which in (((As, B), "B"), ((A, Bs), "B"), ((As, B), "A")):
+        r = cl.check.platform_jacobian(pair, rrr, matrix=which)
+        assert r.status == "fail", r.message
+        assert r.details["matched"] == "factors_differ"
+        assert "the same factor" in r.diagnosis and "row 0" in r.diagnosis
+    assert cl.check.platform_jacobian((A, B), rrr, matrix="B").message == "correct."
+
+
+@pytest.mark.parametrize("factor", [x, sp.sin(phi), phi**2, x**2 + y**2])
+def test_a_row_factor_that_vanishes_in_the_workspace_fails(rrr, factor):
+    A, B = jacobian_rows()
+    scaled = sp.Matrix.vstack(factor * A[0, :], A[1, :], A[2, :])
+    r = cl.check.platform_jacobian(scaled, rrr, matrix="A")
+    assert r.status == "fail", r.message
+    assert r.details["matched"] == "factor_vanishes"
+    assert "row 0" in r.diagnosis.lower() and "vanishes" in r.diagnosis

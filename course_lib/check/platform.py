@@ -36,7 +36,7 @@ independent coordinates cannot produce.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import sympy as sp
@@ -46,7 +46,7 @@ from .compare import compile_answer
 from .normalize import AnswerError, residual, to_table, unknown_message
 from .result import make_result
 
-__all__ = ["Case", "cases", "judge_leg_ik", "judge_jacobian", "judge_leg_closure", "DOCS",
+__all__ = ["Case", "cases", "mode_cases", "judge_leg_ik", "judge_jacobian", "judge_leg_closure", "DOCS",
            "OPTIONS"]
 
 _SEED = 404            # the same samples in the notebook and in the grader
@@ -217,6 +217,72 @@ def _cached_cases(ref, **kw):
     return ref.memo(key, lambda: cases(ref.model, **kw))
 
 
+#: Poses every all-modes sample set contains (in units of the platform's length for x and y):
+#: the home pose and poses with x, y or phi zero, where a factor like x, sin(phi) or phi**2
+#: vanishes.
+_SPECIAL = ((0.0, 0.0, 0.0), (0.0, 0.4, 0.3), (0.4, 0.0, -0.3), (-0.3, 0.2, 0.0),
+            (0.3, -0.3, 0.0), (0.0, -0.3, -0.4))
+_MODE_POSES = 8        # random poses per parameter set, each taken in every working mode
+
+
+def mode_cases(model, *, leg=0, matrix="A") -> tuple:
+    """Sample configurations in **every working mode**: three parameter sets; in each, poses
+    reachable in every working mode with a margin (the special poses of :data:`_SPECIAL` and
+    random ones), each taken in every working mode where it is away from a singularity.
+
+    Every assembled configuration of the platform is a pose with the joints of one working mode,
+    so these samples hold every assembly mode too. The closure and the Jacobians are judged here:
+    a closure must vanish in every working mode, and a row factor must not vanish anywhere.
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> found = mode_cases(cl.models.three_rrr())
+    >>> len(found), sorted({tuple(m) for m in found[0].modes}) == sorted(
+    ...     cl.models.parallel.geometry(cl.models.three_rrr()).working_modes)
+    (3, True)
+    """
+    from ..models import parallel
+    kin = _kin()
+    out = []
+    for k in range(3):
+        values = _perturbed(model, k)
+        g = parallel.geometry(model, values)
+        rng = np.random.default_rng(_SEED + 10 * k + 1)
+        L = g.length
+        all_modes = np.array(g.working_modes)
+        special = [np.array([a * L, b * L, c]) for a, b, c in _SPECIAL]
+        poses, qs, modes = [], [], []
+        taken = 0
+        for trial in range(4000):
+            if taken == len(special) + _MODE_POSES:
+                break
+            pose = special[trial] if trial < len(special) else \
+                np.array([*rng.uniform(-0.8 * L, 0.8 * L, 2), rng.uniform(-0.6, 0.6)])
+            q, margin = g.leg_ik(g.platform_points(pose)[None], all_modes)
+            if margin.min() < 0.05:
+                continue
+            taken += 1
+            for m, qq in zip(all_modes, q, strict=True):
+                s = kin.singularity(g, pose, qq)
+                if min(s.serial_measure, s.parallel_measure) < 0.05:
+                    continue
+                poses.append(pose)
+                qs.append(qq)
+                modes.append(m)
+        if taken < len(special) // 2 + _MODE_POSES:
+            raise AnswerError("invalid", "the check found too few poses in this platform's "
+                                         "workspace to judge an answer; this is a problem in "
+                                         "the question's model.")
+        out.append(Case(values, g, np.array(poses), np.array(qs), np.array(modes), leg=leg,
+                        mode=1, matrix=matrix))
+    return tuple(out)
+
+
+def _cached_mode_cases(ref):
+    return ref.memo(("platform mode cases",), lambda: mode_cases(ref.model))
+
+
 # --- reading answers ------------------------------------------------------------------------
 def _choice(opts, name, meanings):
     """The option ``name`` if it is one of ``meanings`` (value -> what it means)."""
@@ -370,20 +436,73 @@ def _off_manifold(case, leg, shift=0.3):
 
 
 def _unrotated_case(case):
-    """The configurations a student would reach with B_i = p + b_i (no rotation by phi)."""
+    """The configurations a student would reach with B_i = p + b_i (no rotation by phi), at
+    the samples where every leg reaches that point (None if fewer than half do)."""
     g = case.geometry
     B = case.pose[..., None, :2] + g.platform[None]
     q, margin = g.leg_ik(B, case.modes)
-    if np.any(margin < 0):
+    keep = np.all(margin >= 0, axis=-1)
+    if keep.sum() < max(1, len(keep) // 2):
         return None
-    unrotated = Case(case.values, g, case.pose.copy(), q, case.modes)
-    return unrotated, B
+    unrotated = Case(case.values, g, case.pose[keep].copy(), q[keep], case.modes[keep])
+    return unrotated, B[keep]
+
+
+def _leg_mode_words(g, leg, mode):
+    if g.actuator == "revolute":
+        side = "left" if mode > 0 else "right"
+        return f"the elbow on the {side} of the line from A_{leg} to B_{leg}"
+    return f"the slider {'farther along' if mode > 0 else 'nearer the start of'} its guide"
+
+
+def _closure_values(prog, found, model, leg):
+    """The closure at the assembled samples, with leg ``leg`` (0-based) moved by +-0.3, and with
+    each other leg moved: ``on`` (k, N), ``off`` (2, k, N), ``others`` {j: (k, N)}."""
+    def at(shift=None, which=leg):
+        cs = found if shift is None else [_off_manifold(c, which, shift) for c in found]
+        return _run(prog, [c.env(model) for c in cs], "loop closure")
+    on = at()
+    off = np.stack([at(0.3), at(-0.3)])
+    others = {j: at(0.3, j) for j in range(3) if j != leg}
+    return on, off, others
+
+
+def _one_mode_diagnosis(on, found, leg, tol, scale, revolute):
+    """The working mode (+1, -1) in which alone the closure vanishes, or None."""
+    modes = np.concatenate([c.modes[:, leg] for c in found])
+    size = np.abs(_wrap(on) if revolute else on).max(0)
+    for mode in (1, -1):
+        inside = modes == mode
+        if inside.any() and (~inside).any() and np.all(size[inside] <= tol * scale) and \
+                np.all(size[~inside] > tol * scale):
+            return mode
+    return None
+
+
+def _closure_outcome(on, off, others, tol, scale):
+    """What the values say: "pass", "identity", "other_leg" (with the leg), "factor_vanishes"
+    (with the sample), "legs_mixed" (with the leg) or "not_zero"."""
+    if not np.all(np.abs(on) <= tol * scale):
+        return "not_zero", None
+    moved = np.abs(off).max(1).max(0)               # (N,): largest over components and shifts
+    zero_moved = moved <= tol * scale
+    other_nonzero = {j: bool(np.any(np.abs(v) > tol * scale)) for j, v in others.items()}
+    if np.all(zero_moved):
+        nonzero = [j for j, v in other_nonzero.items() if v]
+        return ("other_leg", nonzero[0]) if nonzero else ("identity", None)
+    if np.any(zero_moved):
+        return "factor_vanishes", int(np.flatnonzero(zero_moved)[0])
+    mixed = [j for j, v in other_nonzero.items() if v]
+    if mixed:
+        return "legs_mixed", mixed[0]
+    return "pass", None
 
 
 def judge_leg_closure(kind, answer, ref, opts, meta):
     """The judge of ``leg_closure``: expressions that vanish exactly where leg ``leg`` is
-    assembled (any form: a vector loop with psi_i, a squared distance, a distance), and not
-    where its actuated joint is moved away."""
+    assembled (any form: a vector loop with psi_i, a squared distance, a distance), in every
+    working mode, and nowhere else: not where its actuated joint is moved away (at any sample),
+    and unchanged when another leg's joint moves."""
     if isinstance(answer, sp.Equality) or (isinstance(answer, (list, tuple)) and answer and
                                             all(isinstance(a, sp.Equality) for a in answer)):
         # |B - C|**2 = L2**2, or the loop's two components as equations: lhs - rhs = 0
@@ -393,7 +512,7 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
     leg, tol = opts["leg"], float(opts["tol"])
     if leg not in (1, 2, 3):
         raise AnswerError("invalid", f"leg must be 1, 2 or 3; got {leg!r}.")
-    found = _cached_cases(ref, leg=leg - 1, mode=1)
+    found = _cached_mode_cases(ref)
     table = to_table(answer, "your loop closure")
     if table.shape[0] * table.shape[1] > 2:
         raise AnswerError("invalid", f"your loop closure of one leg is one equation (a distance) "
@@ -404,78 +523,180 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
                     if not table.scalar else table.entries[0], table.shape if not table.scalar
                     else (1, 1), "loop closure", allowed, (),
                     {"layout": "", "forbidden": ""})
-    on = _run(prog, [c.env(model) for c in found], "loop closure")
-    off = _run(prog, [_off_manifold(c, leg - 1).env(model) for c in found], "loop closure")
-    L = found[0].geometry.length
-    scale = np.abs(off).max() + L
-    details = {"leg": leg}
-    zero_on = np.all(np.abs(on) <= tol * scale)
-    zero_off = np.all(np.abs(off).max(0) <= tol * scale)
-    if zero_on and not zero_off:
-        return make_result("pass", "correct: it vanishes exactly where the leg is assembled.",
-                           meta, equivalent=True, details=details)
-    if zero_on:
-        raise AnswerError("invalid", "your loop closure is zero everywhere, also where the leg "
-                                     "is not assembled: it is an identity, not a constraint.")
-    message = (f"your loop closure does not vanish where leg {leg} is assembled (it is "
-               f"{np.abs(on).max():.3g} at some assembled poses).")
+    on, off, others = _closure_values(prog, found, model, leg - 1)
+    g = found[0].geometry
+    scale = np.abs(off).max() + g.length
+    details = {"leg": leg, "samples": int(on.shape[-1]),
+               "working_modes": [int(m) for m in g.leg_modes]}
+    outcome, where = _closure_outcome(on, off, others, tol, scale)
+    if outcome == "pass":
+        return make_result("pass", "correct: it vanishes exactly where the leg is assembled, in "
+                                   "every working mode.", meta, equivalent=True, details=details)
+    if outcome == "identity":
+        raise AnswerError("invalid", "your loop closure is zero everywhere, also where no leg "
+                                     "is assembled: it is an identity, not a constraint.")
     diagnosis = None
+    if outcome == "other_leg":
+        message = (f"your loop closure does not depend on leg {leg}'s joint: it stays zero when "
+                   f"leg {leg} is taken apart and changes when leg {where + 1}'s joint moves.")
+        if opts["diagnose"]:
+            details["matched"] = "other_leg"
+            diagnosis = (f"It is the closure of leg {where + 1}, not of leg {leg}: the points "
+                         f"of leg {where + 1} (A_{where + 1}, B_{where + 1}, "
+                         f"theta{where + 1}) are in it. Write it with leg {leg}'s base joint "
+                         f"A_{leg}, platform joint b_{leg} and joint of leg {leg}.")
+        return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                           details=details)
+    if outcome == "factor_vanishes":
+        sizes = [len(c.pose) for c in found]
+        case_k = int(np.searchsorted(np.cumsum(sizes), where, side="right"))
+        k = where - int(np.sum(sizes[:case_k]))
+        message = (f"your loop closure is zero also where leg {leg} is not assembled (its joint "
+                   f"moved), e.g. at {_pose_text(found[case_k], k)}: it says nothing there.")
+        if opts["diagnose"]:
+            details["matched"] = "factor_vanishes"
+            diagnosis = ("Your closure carries a factor that vanishes at some configurations "
+                         "(e.g. x, sin(phi)): a closure times a factor is the same condition "
+                         "only when the factor is nonzero everywhere. Leave the factor out.")
+        return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                           details=details)
+    if outcome == "legs_mixed":
+        message = (f"your loop closure vanishes where leg {leg} is assembled, but it also "
+                   f"changes when leg {where + 1}'s joint moves: it is not the condition of "
+                   f"leg {leg} alone.")
+        if opts["diagnose"]:
+            details["matched"] = "legs_mixed"
+            diagnosis = (f"It mixes in the closure of leg {where + 1}: one leg's closure holds "
+                         f"the points of that leg only (A_{leg}, C_{leg}, B_{leg}).")
+        return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                           details=details)
+    message = (f"your loop closure does not vanish where leg {leg} is assembled (it is "
+               f"{np.abs(on).max():.3g} at some assembled configurations).")
     if opts["diagnose"]:
-        alt = [_unrotated_case(c) for c in found]
-        if all(a is not None for a in alt):
-            envs = []
-            for case, B in alt:
-                env = case.env(model)
-                Cpts, _ = case.geometry.circles(case.q)
-                e = B - Cpts
-                env.update({f"psi{i + 1}": np.arctan2(e[:, i, 1], e[:, i, 0]) for i in range(3)})
-                envs.append(env)
-            vals = _run(prog, envs, "loop closure")
-            if np.all(np.abs(vals) <= tol * scale):
-                mistake = next(m for m in kinematic_mistakes("leg_inverse_kinematics")
-                               if m.key == "offset_unrotated")
-                details["matched"] = mistake.key
-                diagnosis = f"Your loop closure matches {mistake.title}. {mistake.explanation}"
+        diagnosis = _closure_diagnosis(prog, found, model, leg, tol, scale, on, details)
     return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
                        details=details)
 
 
-# --- Jacobians A and B ----------------------------------------------------------------------
-def _row_factors(S, R, radii, tol):
-    """How each row of S (3, 3, N) is a row of R: a list of (kind, factor), or None.
+def _closure_diagnosis(prog, found, model, leg, tol, scale, on, details):
+    g = found[0].geometry
+    mode = _one_mode_diagnosis(on, found, leg - 1, tol, scale, g.actuator == "revolute")
+    if mode is not None:
+        details["matched"] = "one_working_mode"
+        joint = _joint_names(model)[leg - 1]
+        return (f"Your closure vanishes where leg {leg} is assembled in working mode "
+                f"{mode:+d} only ({_leg_mode_words(g, leg, mode)}): it is that mode's inverse "
+                f"kinematics, {joint} minus its value in that mode. A loop closure holds at "
+                f"every assembled configuration, in both working modes: write the condition "
+                f"that the link of length {'L2' if g.architecture != '3-RPR' else joint} joins "
+                f"C_{leg} to B_{leg}, e.g. |B_{leg} - C_{leg}|**2 - L2**2, which both modes "
+                f"satisfy.")
+    alt = [_unrotated_case(c) for c in found]
+    if all(a is not None for a in alt):
+        envs = []
+        for case, B in alt:
+            env = case.env(model)
+            Cpts, _ = case.geometry.circles(case.q)
+            e = B - Cpts
+            env.update({f"psi{i + 1}": np.arctan2(e[:, i, 1], e[:, i, 0]) for i in range(3)})
+            envs.append(env)
+        vals = _run(prog, envs, "loop closure")
+        if np.all(np.abs(vals) <= tol * scale):
+            mistake = next(m for m in kinematic_mistakes("leg_inverse_kinematics")
+                           if m.key == "offset_unrotated")
+            details["matched"] = mistake.key
+            return f"Your loop closure matches {mistake.title}. {mistake.explanation}"
+    return None
 
-    Row i passes when ``S[i] = c R[i]`` at every sample with c = 1, -1, the same constant at
-    every pose of a parameter set, or ``+-2 r_i`` (the closure written as the squared distance
-    ``|B_i - C_i|**2 - r_i**2``, differentiated).
-    """
+
+# --- Jacobians A and B ----------------------------------------------------------------------
+def _multiples(S, R, tol):
+    """The factor of each row: ``c[i]`` (N,) with ``S[i] = c[i] R[i]`` at every sample, or None
+    for a row that is no multiple of the library's (or is zero somewhere)."""
     out = []
     for i in range(3):
         s, r = S[i], R[i]
         den = np.sum(r * r, 0)
         if np.any(den <= 1e-300):
-            return None
+            out.append(None)
+            continue
         c = np.sum(s * r, 0) / den
         scale = np.abs(s).max(0) + np.abs(c * r).max(0)
-        if np.any(np.abs(s - c * r) > tol * scale + 1e-14) or np.any(np.abs(c) < 1e-12):
-            return None
-        if np.allclose(c, 1, rtol=0, atol=tol):
-            out.append(("one", 1.0))
-        elif np.allclose(c, -1, rtol=0, atol=tol):
-            out.append(("minus", -1.0))
-        elif np.allclose(np.abs(c), 2 * radii[:, i], rtol=tol, atol=0) and \
-                np.all(np.sign(c) == np.sign(c[0])):
-            out.append(("squared", float(np.sign(c[0]) * 2)))
-        elif np.allclose(c, c[0], rtol=tol, atol=0):
-            # one number for every pose and every parameter set: a factor that changed with
-            # the parameters would be a typed number standing in for a parameter
-            out.append(("constant", float(c[0])))
-        else:
-            return None
+        out.append(None if np.any(np.abs(s - c * r) > tol * scale + 1e-14) else c)
     return out
 
 
+def _vanishes(c, sets):
+    """Whether the factor ``c`` (N,) vanishes somewhere on the workspace: it is zero at a sample,
+    or takes both signs within one parameter set (each set's samples, all working modes, lie in
+    one connected configuration space, where a continuous factor that changes sign is zero
+    somewhere). Returns the index of a sample where it is smallest, or None."""
+    size = np.abs(c)
+    if np.any(size <= 1e-7 * size.max()):
+        return int(np.argmin(size))
+    for k in np.unique(sets):
+        inside = np.flatnonzero(sets == k)
+        if np.ptp(np.sign(c[inside])) > 0:
+            return int(inside[np.argmin(size[inside])])
+    return None
+
+
+def _typed_number(c, sets, tol):
+    """A factor that is 1 at the default parameters and another constant elsewhere: the
+    signature of a number typed for a parameter."""
+    first = sets == 0
+    return bool(np.allclose(c[first], 1.0, rtol=0, atol=tol) and
+                not np.allclose(c, 1.0, rtol=0, atol=tol) and
+                all(np.ptp(c[sets == k]) <= tol * np.abs(c[sets == k]).max()
+                    for k in np.unique(sets)))
+
+
+def _factor_kind(c, radius, tol):
+    """What the factor ``c`` (N,) of a row is: ``(kind, k)`` with kind "one", "minus",
+    "constant" (k), "radius" (k r_i: 2 r_i from the squared closure), "radius2" (k r_i**2),
+    "per_radius" (k / r_i), or "varying" ((min, max))."""
+    def const(v):
+        return np.allclose(v, v[0], rtol=tol, atol=0)
+    if np.allclose(c, 1, rtol=0, atol=tol):
+        return "one", 1.0
+    if np.allclose(c, -1, rtol=0, atol=tol):
+        return "minus", -1.0
+    for kind, v in (("constant", c), ("radius", c / radius), ("radius2", c / radius ** 2),
+                    ("per_radius", c * radius)):
+        if const(v):
+            return kind, float(np.round(v[0], 12))
+    return "varying", (float(c.min()), float(c.max()))
+
+
+def _number(k):
+    text = f"{k:.4g}"
+    return {"1": "", "-1": "-"}.get(text, text + "*")
+
+
+def _phrase(kind, k, radius):
+    if kind == "one":
+        return "the library's"
+    if kind == "minus":
+        return "the library's with the other sign"
+    if kind == "constant":
+        return f"the library's times {k:.4g}"
+    if kind == "radius":
+        why = {2.0: f" (the closure written as a squared distance |B_i - C_i|**2 - "
+                    f"{radius}**2)",
+               1.0: f" (the half squared distance (|B_i - C_i|**2 - {radius}**2)/2, or the "
+                    f"direction B_i - C_i not divided by its length {radius})"}.get(abs(k), "")
+        return f"{_number(k)}{radius} times the library's{why}"
+    if kind == "radius2":
+        return f"{_number(k)}{radius}**2 times the library's"
+    if kind == "per_radius":
+        return f"{_number(k)}1/{radius} times the library's"
+    lo, hi = k
+    return (f"the library's times a factor that changes with the configuration (from {lo:.3g} "
+            f"to {hi:.3g} at the samples, never zero)")
+
+
 def _convention(factors, matrix, architecture):
-    """The sentence that says how the student's rows differ from the library's."""
+    """The sentence that says how the student's rows differ from the library's (None: not)."""
     kinds = {k for k, _ in factors}
     if kinds == {"one"}:
         return None
@@ -486,15 +707,7 @@ def _convention(factors, matrix, architecture):
         return ("with the other sign convention: every row times -1 (the closures written the "
                 "other way round, f_i = r_i - |B_i - C_i|)")
     radius = "rho_i" if architecture == "3-RPR" else "L2"
-
-    def phrase(k, c):
-        if k == "squared":
-            return (f"{'' if c > 0 else '-'}2*{radius} times the library's (the closure written "
-                    f"as a squared distance |B_i - C_i|**2 - {radius}**2)")
-        if k == "minus":
-            return "the library's with the other sign"
-        return "the library's" if k == "one" else f"the library's times {c:.4g}"
-    texts = [phrase(k, c) for k, c in factors]
+    texts = [_phrase(k, c, radius) for k, c in factors]
     if len(set(texts)) == 1:
         said = f"every row is {texts[0]}"
     else:
@@ -503,30 +716,166 @@ def _convention(factors, matrix, architecture):
             "same row of the other Jacobian carries the same factor")
 
 
-def judge_jacobian(kind, answer, ref, opts, meta):
-    """The judge of ``platform_jacobian``: A or B of ``A x' = B q'``, rows up to a factor."""
-    model = _begin(answer, ref, "Jacobian")
-    matrix = _choice(opts, "matrix", {"A": "the Jacobian of the platform pose",
-                                      "B": "of the actuated joints"})
-    tol = float(opts["tol"])
-    found = _cached_cases(ref, matrix=matrix)
+def _is_matrix(item):
+    if isinstance(item, (sp.MatrixBase, np.ndarray)):
+        return np.ndim(item) == 2 if isinstance(item, np.ndarray) else True
+    return isinstance(item, (list, tuple)) and len(item) == 3 and \
+        all(isinstance(row, (list, tuple)) for row in item)
+
+
+def _split_pair(answer, matrix):
+    """``(judged, other)``: the matrix asked for and, when the answer is the pair ``(A, B)`` or
+    ``{"A": A, "B": B}``, the other one (else None)."""
+    if isinstance(answer, dict):
+        if set(map(str, answer)) != {"A", "B"}:
+            raise AnswerError("invalid", "give the Jacobians as {'A': A, 'B': B} (or the pair "
+                                         "(A, B), or the one matrix asked for).")
+        pair = {str(k): v for k, v in answer.items()}
+        return pair[matrix], pair["B" if matrix == "A" else "A"]
+    if isinstance(answer, (list, tuple)) and len(answer) == 2 and \
+            all(_is_matrix(a) for a in answer):
+        A, B = answer
+        return (A, B) if matrix == "A" else (B, A)
+    return answer, None
+
+
+def _evaluate_jacobian(answer, found, model, matrix):
     allowed = list(found[0].env(model))
     columns = "platform coordinate (x, y, phi)" if matrix == "A" else \
         f"actuated joint ({', '.join(_joint_names(model))})"
     prog = _program(answer, (3, 3), matrix, allowed, (),
                     {"layout": f"one row per leg, one column per {columns}", "forbidden": ""})
-    S = _run(prog, [c.env(model) for c in found], matrix).reshape(3, 3, -1)
-    R = np.concatenate([c.reference() for c in found], -1)
+    return _run(prog, [c.env(model) for c in found], matrix).reshape(3, 3, -1)
+
+
+def _where(found, index):
+    sizes = np.cumsum([len(c.pose) for c in found])
+    k = int(np.searchsorted(sizes, index, side="right"))
+    j = index - (int(sizes[k - 1]) if k else 0)
+    return _pose_text(found[k], j) + f", working mode {tuple(int(m) for m in found[k].modes[j])}"
+
+
+def judge_jacobian(kind, answer, ref, opts, meta):
+    """The judge of ``platform_jacobian``: A or B of ``A x' = B q'``, rows up to a factor that
+    is nonzero on the workspace (and, given the pair, the same factor in A and B)."""
+    matrix = _choice(opts, "matrix", {"A": "the Jacobian of the platform pose",
+                                      "B": "of the actuated joints"})
+    judged, other = _split_pair(answer, matrix)
+    model = _begin(judged, ref, "Jacobian")
+    tol = float(opts["tol"])
+    found = _cached_mode_cases(ref)
+    S = _evaluate_jacobian(judged, found, model, matrix)
+    O = None if other is None else _evaluate_jacobian(
+        other, found, model, "B" if matrix == "A" else "A")
+    cases_ = [replace(c, matrix=matrix) for c in found]
+    R = np.concatenate([c.reference() for c in cases_], -1)
+    sets = np.concatenate([np.full(len(c.pose), k) for k, c in enumerate(found)])
     radii = np.concatenate([c.radii() for c in found], 0)
-    details = {"matrix": matrix, "samples": int(R.shape[-1])}
-    factors = _row_factors(S, R, radii, tol)
-    if factors is not None:
-        text = _convention(factors, matrix, found[0].geometry.architecture)
-        details["factors"] = [c for _, c in factors]
-        if text:
-            details["convention"] = text
-        return make_result("pass", f"correct{': ' + text if text else ''}.", meta,
-                           equivalent=True, details=details)
+    details = {"matrix": matrix, "samples": int(R.shape[-1]), "pair": other is not None}
+    factors = _multiples(S, R, tol)
+    if all(c is not None for c in factors):
+        return _judge_factors(S, R, O, factors, cases_, sets, radii, tol, matrix, kind, opts,
+                              meta, details)
+    return _jacobian_wrong(S, R, cases_, radii, tol, matrix, kind, opts, meta, details)
+
+
+def _judge_factors(S, R, O, factors, found, sets, radii, tol, matrix, kind, opts, meta, details):
+    """Every row is a multiple of the library's: pass unless a factor vanishes, is a typed
+    number, or differs from the other matrix's."""
+    other = "B" if matrix == "A" else "A"
+    if any(_typed_number(c, sets, tol) for c in factors):
+        return _jacobian_wrong(S, R, found, radii, tol, matrix, kind, opts, meta, details)
+    for i, c in enumerate(factors):
+        at = _vanishes(c, sets)
+        if at is not None:
+            how = (f"it is 0 at {_where(found, at)}" if abs(c[at]) <= 1e-7 * np.abs(c).max()
+                   else f"it takes both signs, e.g. {c[at]:.3g} at {_where(found, at)}, so it "
+                        f"is zero somewhere between")
+            message = (f"row {i} of your {matrix} (leg {i + 1}) is the model's times a factor "
+                       f"that vanishes in the workspace ({how}): where it is zero the row says "
+                       f"nothing, so it is not the same velocity constraint.")
+            diagnosis = None
+            if opts["diagnose"]:
+                details["matched"] = "factor_vanishes"
+                diagnosis = (f"Your row {i} carries a factor that vanishes somewhere in the "
+                             f"workspace (such as x, sin(phi), or anything that changes sign). "
+                             "A row may be multiplied only by a factor that is nonzero "
+                             "everywhere the mechanism goes (a constant, 2*L2 from the squared "
+                             "closure): leave that factor out.")
+            return make_result("fail", message, meta, wrong=[(i, j) for j in range(3)],
+                               diagnosis=diagnosis, details=details)
+    architecture = found[0].geometry.architecture
+    kinds = [_factor_kind(c, radii[:, i], tol) for i, c in enumerate(factors)]
+    details["factors"] = [k if kind_ != "varying" else None for kind_, k in kinds]
+    relation, note = None, ""
+    if O is not None:
+        theirs = _multiples(O, np.concatenate([c.swapped() for c in found], -1), tol)
+        if all(d is not None for d in theirs):
+            relation = _relation(factors, theirs, tol)
+            if relation is None:
+                return _factors_differ(factors, theirs, radii, matrix, other, architecture, tol,
+                                       opts, meta, details)
+            details["relation"] = relation
+            same = all(k == "one" for k, _ in kinds)
+            if relation > 0 and not same:
+                note = f"; your {other}'s rows carry the same factors"
+        else:
+            note = (f" (your {other} is not the model's up to row factors, so the factors "
+                    f"could not be compared: its own check says what is wrong)")
+    if relation == -1:
+        if matrix == "B":
+            kinds = [(("minus", -1.0) if k == "one" else ("one", 1.0) if k == "minus" else
+                      (k, -v if k != "varying" else v)) for k, v in kinds]
+        common = _convention(kinds, "A", architecture)
+        said = ("your B is df/dq, as in A x' + B q' = 0 (the library writes A x' = B q', "
+                "B = -df/dq), the same constraint")
+        text = f"{common}; {said}" if common else f"with the other sign convention: {said}"
+    else:
+        text = _convention(kinds, matrix if relation is None else "A", architecture)
+        if note:
+            text = (text + note) if text else note.lstrip("; ")
+    if text:
+        details["convention"] = text
+    sep = "" if not text else " " if text.startswith("(") else ": "
+    return make_result("pass", f"correct{sep}{text or ''}.", meta, equivalent=True,
+                       details=details)
+
+
+def _relation(factors, theirs, tol):
+    """+1 when every row of both matrices carries the same factor, -1 when every row of one
+    carries the other's with the sign changed (A x' + B q' = 0), None otherwise."""
+    for sign in (1, -1):
+        if all(np.allclose(c, sign * d, rtol=tol, atol=tol * np.abs(d).max())
+               for c, d in zip(factors, theirs, strict=True)):
+            return sign
+    return None
+
+
+def _factors_differ(factors, theirs, radii, matrix, other, architecture, tol, opts, meta,
+                    details):
+    radius = "rho_i" if architecture == "3-RPR" else "L2"
+    differ = [i for i in range(3) if not np.allclose(
+        factors[i], theirs[i], rtol=tol, atol=tol * np.abs(theirs[i]).max())]
+    differ = differ or [0]
+    i = differ[0]
+    mine = _phrase(*_factor_kind(factors[i], radii[:, i], tol), radius)
+    yours = _phrase(*_factor_kind(theirs[i], radii[:, i], tol), radius)
+    rows = ", ".join(map(str, differ))
+    message = (f"your {matrix} and your {other} carry different row factors: row {i} of your "
+               f"{matrix} is {mine}, row {i} of your {other} is {yours}, so A x' = B q' is not "
+               f"the velocity constraint (x' = A^-1 B q' comes out scaled on leg"
+               f"{'s' if len(differ) > 1 else ''} {', '.join(str(d + 1) for d in differ)}).")
+    diagnosis = None
+    if opts["diagnose"]:
+        details["matched"] = "factors_differ"
+        diagnosis = (f"Rows {rows} of A and B come from different closures (e.g. A from the "
+                     f"squared distance, B from the distance): row {i} of both must carry the "
+                     f"same factor. Take A = df/dx and B = -df/dq of the same closures f.")
+    return make_result("fail", message, meta, wrong=[(d, j) for d in differ for j in range(3)],
+                       diagnosis=diagnosis, details=details)
+
+
+def _jacobian_wrong(S, R, found, radii, tol, matrix, kind, opts, meta, details):
     scale = np.abs(R).max()
     wrong = sorted({(i, j) for i in range(3) for j in range(3)
                     if np.any(np.abs(S[i, j] - R[i, j]) > tol * scale)})
@@ -537,14 +886,19 @@ def judge_jacobian(kind, answer, ref, opts, meta):
                f"also when each row may carry a factor of its own.")
     diagnosis = None
     if opts["diagnose"]:
-        mistake, diagnosis = _first_diagnosis(
-            kind.name, found, lambda v: _row_factors(S, v, radii, tol) is not None,
-            f"{matrix}")
+        first = np.concatenate([np.full(len(c.pose), k) for k, c in enumerate(found)]) == 0
+        at_defaults = _multiples(S[..., first], R[..., first], tol)
+        if all(c is not None and np.allclose(c, 1.0, rtol=0, atol=tol) for c in at_defaults):
+            details["matched"] = "numbers"
+            return make_result("fail", message, meta, wrong=wrong,
+                               diagnosis=_numbers_note(True, False).strip(), details=details)
+
+        def close(v):   # a mistake whose rows are the library's up to factors is none
+            return all(c is not None for c in _multiples(S, v, tol)) and \
+                not all(c is not None for c in _multiples(v, R, tol))
+        mistake, diagnosis = _first_diagnosis(kind.name, found, close, f"{matrix}")
         if mistake is not None:
             details["matched"] = mistake.key
-        elif _row_factors(S[..., :_POSES], R[..., :_POSES], radii[:_POSES], tol) is not None:
-            diagnosis = _numbers_note(True, False).strip()
-            details["matched"] = "numbers"
     return make_result("fail", message, meta, wrong=wrong, diagnosis=diagnosis,
                        details=details)
 
@@ -599,14 +953,23 @@ DOCS["platform_jacobian"] = """Check a Jacobian of the velocity constraints ``A 
     ``matrix="A"``: ``A = df/dx`` (3 x 3, one row per leg, columns x, y, phi), the closures
     ``f_i = |B_i - C_i(q)| - r_i(q)``; ``matrix="B"``: ``B = -df/dq`` (diagonal). The answer
     may use the pose ``x, y, phi``, the actuated joints, the passive leg angles ``psi1..3`` and
-    the parameters. A row of A and the same row of B can carry one factor (the same constraint):
-    a row times -1 (the other sign convention), times ``2 L2`` (the closure as a squared
-    distance), or by another constant passes, and the message says which. Diagnoses A and B
-    swapped, the moment arm ``b_i`` not rotated by phi, the transpose, typed numbers.
+    the parameters. It is judged at configurations in **every working mode** (and so every
+    assembly mode) at three sets of parameter values.
+
+    A row may carry a factor: a row of A and the same row of B times the same factor is the same
+    constraint, as long as the factor is nonzero everywhere in the workspace. So any constant
+    (-1: the other sign convention), ``2 L2`` (the closure as a squared distance), ``L2`` (half
+    of it, or the direction ``B_i - C_i`` not divided by its length), ``k L2`` passes, and the
+    message says which factor it found. A factor that is zero at a sample or changes sign in the
+    workspace fails (it vanishes somewhere: the row says nothing there). Give the pair
+    ``(A, B)`` (or ``{"A": A, "B": B}``) to have the factors compared: the matrix ``matrix``
+    is judged, and it fails when its row factors are not the other's (``B`` may also carry
+    the opposite sign throughout: ``A x' + B q' = 0``). Diagnoses A and B swapped, the moment
+    arm ``b_i`` not rotated by phi, the transpose, typed numbers, factors that vanish or differ.
 
     Parameters
     ----------
-    answer : 3x3 sympy Matrix or nested list
+    answer : 3x3 sympy Matrix or nested list, or the pair (A, B) / {"A": A, "B": B}
     model : Model
     matrix : {"A", "B"}, keyword-only
 
@@ -616,34 +979,51 @@ DOCS["platform_jacobian"] = """Check a Jacobian of the velocity constraints ``A 
 
     Examples
     --------
+    The 3-PRR (sliders ``rho_i`` on guides at angles ``alpha_i``): ``B`` of the distance closure
+    and of the squared one.
+
     >>> import sympy as sp, course_lib as cl
-    >>> th, psi = sp.symbols("theta1:4"), sp.symbols("psi1:4")
-    >>> L1 = sp.Symbol("L1")
-    >>> B = sp.diag(*[L1*sp.sin(psi[i] - th[i]) for i in range(3)])
-    >>> platform_jacobian(B, cl.models.three_rrr(), matrix="B").status
+    >>> psi, al, L2 = sp.symbols("psi1:4"), sp.symbols("alpha1:4"), sp.Symbol("L2")
+    >>> B = sp.diag(*[sp.cos(psi[i] - al[i]) for i in range(3)])
+    >>> platform_jacobian(B, cl.models.three_prr(), matrix="B").status
     'pass'
-    >>> print(platform_jacobian(-B, cl.models.three_rrr(), matrix="B").message)
+    >>> print(platform_jacobian(-B, cl.models.three_prr(), matrix="B").message)
     ... # doctest: +NORMALIZE_WHITESPACE
     correct: with the other sign convention: your B is df/dq, as in A x' + B q' = 0 (the library
     writes A x' = B q', B = -df/dq).
+    >>> print(platform_jacobian(2*L2*B, cl.models.three_prr(), matrix="B").message)
+    ... # doctest: +ELLIPSIS
+    correct: every row is 2*L2 times the library's (the closure written as a squared distance ...
+    >>> print(platform_jacobian(sp.Symbol("x")*B, cl.models.three_prr(), matrix="B").message)
+    ... # doctest: +ELLIPSIS
+    row 0 of your B (leg 1) is the model's times a factor that vanishes in the workspace ...
     """
 
 DOCS["leg_closure"] = """Check the loop closure of one leg of a platform: one expression (a
     distance, a squared distance) or two (the x and y components of the vector loop, which may
     use the passive angle ``psi_i``) that vanish exactly where leg ``leg`` is assembled.
 
-    Judged at assembled configurations (any form that vanishes there passes) and where the leg's
-    actuated joint is moved away (it must not vanish there). Diagnoses the platform joint placed
-    without the platform's rotation.
+    Judged at assembled configurations in **every working mode** of the leg (a closure holds
+    for both elbows; one mode's inverse kinematics is no closure), where the leg's actuated
+    joint is moved away (it must not vanish there, at any sample: a factor that vanishes, like
+    ``x`` times the closure, fails) and where another leg's joint is moved (it must not change:
+    the closure of another leg, or a mix, fails and is named). Any form that vanishes exactly
+    there passes (a distance, its square, times a nonzero constant). Diagnoses the platform
+    joint placed without the platform's rotation, one working mode's inverse kinematics, another
+    leg's closure.
 
     Examples
     --------
+    The 3-PRR (slider ``rho1`` on a guide at angle ``alpha1`` from ``A_1``, link ``L2``):
+
     >>> import sympy as sp, course_lib as cl
-    >>> x, y, phi, th, L1, L2 = sp.symbols("x y phi theta1 L1 L2")
+    >>> x, y, phi, rho, al, L2 = sp.symbols("x y phi rho1 alpha1 L2")
     >>> xA, yA, xb, yb = sp.symbols("xA1 yA1 xb1 yb1")
     >>> Bx = x + xb*sp.cos(phi) - yb*sp.sin(phi)
     >>> By = y + xb*sp.sin(phi) + yb*sp.cos(phi)
-    >>> f = (Bx - xA - L1*sp.cos(th))**2 + (By - yA - L1*sp.sin(th))**2 - L2**2
-    >>> leg_closure(f, cl.models.three_rrr()).status
+    >>> f = (Bx - xA - rho*sp.cos(al))**2 + (By - yA - rho*sp.sin(al))**2 - L2**2
+    >>> leg_closure(f, cl.models.three_prr()).status
     'pass'
+    >>> print(leg_closure(x*f, cl.models.three_prr()).diagnosis)  # doctest: +ELLIPSIS
+    Your closure carries a factor that vanishes at some configurations ...
     """
