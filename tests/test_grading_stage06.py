@@ -20,9 +20,10 @@ def test_the_solution_scores_full_marks(graded):
     rec = recs["solution"]
     assert rec["status"] == "graded", rec["reasons"]
     assert rec["score"] == assignment.max_points == 10
-    assert {q.id for q in assignment.questions} == {"K", "fall_time", "authority", "arm_drift",
-                                                     "K_stabilizes"}
-    assert any(q.hidden for q in assignment.questions)
+    assert {q.id for q in assignment.questions} == {"K", "fall_time", "beta", "authority",
+                                                     "arm_drift"}
+    # the gain is graded once (Q1): the hidden check that re-graded it was removed
+    assert not any(q.hidden for q in assignment.questions)
 
 
 def test_the_exercise_is_unanswered_everywhere(graded):
@@ -36,8 +37,8 @@ def test_the_gain_of_the_hanging_equilibrium_is_diagnosed(graded):
     _, recs, out = graded
     rec = recs["hanging"]
     q = by_id(rec)
-    assert q["K"]["status"] == "fail" and q["K_stabilizes"]["status"] == "fail"
+    assert q["K"]["status"] == "fail" and "K_stabilizes" not in q
     assert "designed for the wrong equilibrium" in q["K"]["diagnosis"]
-    assert {q[k]["status"] for k in ("fall_time", "authority", "arm_drift")} == {"pass"}
-    assert rec["score"] == 6
+    assert {q[k]["status"] for k in ("fall_time", "beta", "authority", "arm_drift")} == {"pass"}
+    assert rec["score"] == 7                 # one mistake, charged once: 10 - 3
     assert "wrong equilibrium" in (out / "feedback" / "hanging.md").read_text()

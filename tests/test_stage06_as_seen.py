@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import control
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -78,7 +79,8 @@ def gain_cases():
     K_nofric = gain(*ab(b1=0.0, b2=0.0, k_m=0.0))[0]
     design = lambda k, qq=Q, rr=R: {"K": k, "Q": qq, "R": rr}  # noqa: E731
     right = "the LQR gain of your Q and R"
-    stab = "K stabilizes the linearization"
+    alone = "a gain alone is not an LQR design"
+    K_placed = np.asarray(control.place(*ab(), [-0.05, -3.0, -6.0, -9.0]))   # stabilizing
     return [
         Case("design dict", "lqr_gain", design(K), "pass", right),
         Case("design tuple", "lqr_gain", (K, Q, R), "pass", right),
@@ -92,20 +94,24 @@ def gain_cases():
         Case("other weights", "lqr_gain", design(K2, Q2, R2), "pass", right),
         Case("other weights, Q as list", "lqr_gain", design(K2, Q2.tolist(), [[0.5]]), "pass",
              right),
-        Case("K alone", "lqr_gain", K, "pass", stab),
-        Case("K alone, list", "lqr_gain", K[0].tolist(), "pass", stab),
-        Case("K alone, Matrix", "lqr_gain", sp.Matrix(K), "pass", stab),
-        Case("control.lqr's triple", "lqr_gain", (K, P, E), "pass", stab),
+        Case("K alone", "lqr_gain", K, "invalid", alone),
+        Case("K alone, list", "lqr_gain", K[0].tolist(), "invalid", alone),
+        Case("K alone, Matrix", "lqr_gain", sp.Matrix(K), "invalid", alone),
+        Case("control.lqr's triple", "lqr_gain", (K, P, E), "invalid", alone),
+        Case("pole placement alone", "lqr_gain", K_placed, "invalid", alone),
+        Case("pole placement with the weights", "lqr_gain", design(K_placed), "fail",
+             "not the LQR gain of these Q and R"),
         Case("the question's weights", "lqr_gain", K, "pass", right,
              {"Q": Q.tolist(), "R": R.tolist()}),
         Case("sign", "lqr_gain", design(-K), "fail", "opposite sign: it is the LQR gain for "
                                                      "r = +K x"),
-        Case("sign, K alone", "lqr_gain", -K, "fail", "opposite sign"),
+        Case("sign, K alone", "lqr_gain", -K, "invalid", alone),
+        Case("sign, the question's weights", "lqr_gain", -K, "fail", "opposite sign",
+             {"Q": Q.tolist(), "R": R.tolist()}),
         Case("hanging", "lqr_gain", design(K_hang), "fail",
              "designed for the wrong equilibrium: it is the LQR gain of the linearization about "
              "theta1 = 0, theta2 = 0"),
-        Case("hanging, K alone", "lqr_gain", K_hang, "fail",
-             "designed for the wrong equilibrium: it is a stabilizing gain"),
+        Case("hanging, K alone", "lqr_gain", K_hang, "invalid", alone),
         Case("R times 10", "lqr_gain", design(gain(*ab(), Q, 10 * R)[0]), "fail",
              "R multiplied by 10"),
         Case("R times 0.1", "lqr_gain", design(gain(*ab(), Q, 0.1 * R)[0]), "fail",
@@ -155,7 +161,34 @@ def quantity_cases():
     ]
 
 
-CASES = gain_cases() + quantity_cases()
+def beta_cases():
+    """Q4's beta by the student's route (Cramer's rule, d/dV_m), its forms and its mistakes."""
+    M11, M12, M21, M22, f1, f2, detM, V_m = sp.symbols("M11 M12 M21 M22 f1 f2 detM V_m")
+    m2, L1, a2, k_t, R_m, th2 = sp.symbols("m2 L1 a2 k_t R_m theta2")
+    coupling = m2 * L1 * a2 * sp.cos(th2)
+    theta2_ddot = (M11 * f2 - coupling * (f1 + k_t / R_m * V_m)) / detM
+    beta = theta2_ddot.diff(V_m)
+    opt = {"output": "theta2"}
+    return [
+        Case("beta by Cramer's rule", "input_gain", beta, "pass", "correct", opt),
+        Case("beta with M21 kept", "input_gain", -M21 * k_t / (R_m * detM), "pass", None, opt),
+        Case("beta with M12 (symmetric M)", "input_gain", -M12 * k_t / (R_m * detM), "pass",
+             None, opt),
+        Case("beta, functions of t", "input_gain", cl.to_dynamic(beta, ["theta2"]), "pass",
+             None, opt),
+        Case("beta = k_t/R_m", "input_gain", k_t / R_m, "fail",
+             "the input's own coefficient b = k_t/R_m in the equation of theta1", opt),
+        Case("beta with the wrong sign", "input_gain", -beta, "fail", "wrong sign", opt),
+        Case("beta without detM", "input_gain", beta * detM, "fail", "division by detM", opt),
+        Case("beta of the arm", "input_gain", M22 * k_t / (R_m * detM), "fail",
+             "other coordinate (theta1'')", opt),
+        Case("beta, theta2'' handed in", "input_gain", theta2_ddot, "invalid",
+             "cannot contain V_m", opt),
+        Case("beta unanswered", "input_gain", ..., "unanswered", "not answered yet", opt),
+    ]
+
+
+CASES = gain_cases() + quantity_cases() + beta_cases()
 
 
 def in_notebook(case, qid):

@@ -3,10 +3,12 @@
 A gain is judged by what it does, not by its digits: the closed loop ``x' = (A - B K) x`` of the
 model's own linearization about the question's equilibrium (``[A | B]`` by complex steps at the
 model's default parameters, :meth:`course_lib.check.reference.Reference.linearization`) must be
-stable; with weights ``Q, R`` (the student's, given with the answer, or the question's options) it
-must also be *the* optimal gain: the cost matrix of the gain itself, ``P_K`` from the Lyapunov
-equation ``(A - BK)' P_K + P_K (A - BK) + Q + K'RK = 0``, satisfies the Riccati equation exactly
-when ``K = R^-1 B' P_K`` (the relative residual ``|K - R^-1 B' P_K| / |K|`` is reported); what is
+stable, and it must be *the* optimal gain of the weights ``Q, R`` (the student's, handed in
+with the gain, or the question's options; a gain without weights is refused: any stabilizing
+gain, a pole placement with a pole at -0.05 1/s, would pass for an LQR design). The cost matrix
+of the gain itself, ``P_K`` from the Lyapunov equation
+``(A - BK)' P_K + P_K (A - BK) + Q + K'RK = 0``, satisfies the Riccati equation exactly when
+``K = R^-1 B' P_K`` (the relative residual ``|K - R^-1 B' P_K| / |K|`` is reported); what is
 compared with ``cost_rtol`` is what the residual costs: the largest relative excess of
 ``x0' P_K x0`` over the optimum ``x0' P x0`` (the Riccati solution), which grows with the square
 of the gain's error. So a gain from another (equally right) route -- ``control.lqr``, ``scipy``'s
@@ -46,14 +48,15 @@ DOC = """Check a state-feedback gain ``K`` for ``r = -K x`` (the LQR gain), stat
 
     Parameters
     ----------
-    answer : array (m, 2n) or (2n,), list, Matrix; ``control.lqr``'s ``(K, S, E)``; or the
-        design with its weights, ``{"K": K, "Q": Q, "R": R}`` or ``(K, Q, R)``
-        Numbers (the gain at the model's default parameter values).
+    answer : the design with its weights, ``{"K": K, "Q": Q, "R": R}`` or ``(K, Q, R)``; the gain
+        alone (array (m, 2n) or (2n,), list, Matrix) only when the question gives the weights
+        as options. Numbers (the gain at the model's default parameter values).
     model : Model
     **options
         ``equilibrium`` (dict by name or sequence; default all zero), ``inputs0``; ``Q``, ``R``:
-        the question's weights when the answer carries none (without any weights, any gain that
-        stabilizes the linearization passes); ``cost_rtol`` (1e-5): how much more than the
+        the question's weights when the answer carries none (a gain with no weights at all is
+        refused as "not an LQR design": only the weights tell the optimal gain from any other
+        stabilizing one); ``cost_rtol`` (1e-5): how much more than the
         optimum your gain may cost, ``max over x0 of (x0' P_K x0 - x0' P x0) / x0' P x0``, with
         ``P_K`` the cost matrix of your gain and ``P`` the Riccati solution (the Furuta
         pendulum's gain rounded to two decimals passes, 1 % off fails).
@@ -107,14 +110,21 @@ def _numbers(value, what):
     return out
 
 
+#: What a gain without weights is told.
+NO_WEIGHTS = ("a gain alone is not an LQR design: many gains stabilize the loop (pole placement, "
+              "a guess), and only the weights tell whether K is the optimal one. Give "
+              "{'K': K, 'Q': Q, 'R': R} with the Q and R you designed with (control.lqr(A, B, "
+              "Q, R) returns K, P, E: hand in K with Q and R, not P and E).")
+
+
 def _parts(answer):
     """``(K, Q, R)`` of an answer (Q, R None when it carries no weights)."""
     if isinstance(answer, dict):
         unknown = sorted(str(k) for k in answer if k not in ("K", "Q", "R"))
         if unknown or "K" not in answer:
-            raise AnswerError("invalid", "give the design as {'K': K, 'Q': Q, 'R': R} (or the "
-                                         "gain K alone)" + (f"; unknown key {unknown[0]!r}."
-                                                            if unknown else "."))
+            raise AnswerError("invalid", "give the design as {'K': K, 'Q': Q, 'R': R}: the gain "
+                                         "and the weights it is optimal for"
+                                         + (f"; unknown key {unknown[0]!r}." if unknown else "."))
         if ("Q" in answer) != ("R" in answer):
             raise AnswerError("invalid", "give both weights Q and R with the gain, or neither.")
         return answer["K"], answer.get("Q"), answer.get("R")
@@ -239,36 +249,32 @@ def judge_lqr_gain(kind, answer, ref, opts, meta):
     if Q is None and opts.get("Q") is not None:
         Q, R = _weights(_numbers(opts["Q"], "question's Q"), _numbers(opts["R"], "question's R"),
                         2 * n, m)
+    if Q is None:
+        # a gain alone: any stabilizing gain (pole placement, a guess) would pass for "LQR"
+        raise AnswerError("invalid", NO_WEIGHTS)
     equilibrium, inputs0 = _equilibrium(ref, opts)
     A, B = _ab(ref, equilibrium, inputs0)
     tol = float(opts["cost_rtol"])
     worst, worst_text = _poles_text(A, B, K)
     stable = worst.real < 0
     details = {"closed_loop_poles": [complex(p) for p in np.linalg.eigvals(A - B @ K)],
-               "weights": Q is not None}
-    if Q is not None:
-        res, extra = _residual(A, B, K, Q, R), _excess(A, B, K, Q, R)
-        details.update(riccati_residual=res, extra_cost=extra)
-        if extra <= tol:
-            return make_result("pass", f"correct: the closed loop is stable (slowest pole "
-                                       f"{worst_text} 1/s) and K = R^-1 B' P_K with P_K the "
-                                       f"cost matrix of your gain (relative residual "
-                                       f"{res:.1e}): the LQR gain of your Q and R.", meta,
-                               equivalent=True, details=details)
-        if stable:
-            message = (f"K stabilizes the loop but is not the LQR gain of these Q and R: "
-                       f"|K - R^-1 B' P_K| is {res:.2g} of |K|, and from some initial states "
-                       f"its cost x0' P_K x0 is {_percent(extra)} above the optimum (allowed "
-                       f"{_percent(tol)}).")
-        else:
-            message = (f"with r = -K x the closed loop is unstable: it has a pole at "
-                       f"{worst_text} 1/s.")
+               "weights": True}
+    res, extra = _residual(A, B, K, Q, R), _excess(A, B, K, Q, R)
+    details.update(riccati_residual=res, extra_cost=extra)
+    if extra <= tol:
+        return make_result("pass", f"correct: the closed loop is stable (slowest pole "
+                                   f"{worst_text} 1/s) and K = R^-1 B' P_K with P_K the "
+                                   f"cost matrix of your gain (relative residual "
+                                   f"{res:.1e}): the LQR gain of your Q and R.", meta,
+                           equivalent=True, details=details)
+    if stable:
+        message = (f"K stabilizes the loop but is not the LQR gain of these Q and R: "
+                   f"|K - R^-1 B' P_K| is {res:.2g} of |K|, and from some initial states "
+                   f"its cost x0' P_K x0 is {_percent(extra)} above the optimum (allowed "
+                   f"{_percent(tol)}).")
     else:
-        if stable:
-            return make_result("pass", f"correct: K stabilizes the linearization (slowest "
-                                       f"closed-loop pole {worst_text} 1/s).", meta,
-                               equivalent=True, details=details)
-        message = f"with r = -K x the closed loop is unstable: it has a pole at {worst_text} 1/s."
+        message = (f"with r = -K x the closed loop is unstable: it has a pole at "
+                   f"{worst_text} 1/s.")
     diagnosis = None
     if opts["diagnose"]:
         diagnosis = _diagnose(ref, K, Q, R, A, B, equilibrium, inputs0, tol, details)
@@ -280,8 +286,6 @@ def _percent(x):
 
 
 def _ok(A, B, K, Q, R, tol):
-    if Q is None:
-        return np.max(np.linalg.eigvals(A - B @ K).real) < 0
     return _excess(A, B, K, Q, R) <= tol
 
 
@@ -303,14 +307,11 @@ def _diagnose(ref, K, Q, R, A, B, equilibrium, inputs0, tol, details):
             details["matched"] = mutation.key
             _, text = _poles_text(A, B, K)
             about = mutation.title.replace("the linearization is ", "", 1)
-            return (f"Your gain is designed for the wrong equilibrium: it is "
-                    f"{'the LQR gain' if Q is not None else 'a stabilizing gain'} of the "
-                    f"linearization {about}. "
+            return (f"Your gain is designed for the wrong equilibrium: it is the LQR gain "
+                    f"of the linearization {about}. "
                     f"Applied where the question asks, it leaves a closed-loop pole at {text} 1/s: "
                     "linearize about the equilibrium you want to hold (gravity's terms in A "
                     "change sign between hanging and upright).")
-    if Q is None:
-        return None
     scaled = _scaled(A, B, K, Q, R, tol)
     if scaled is not None:
         details["matched"] = "weights"
@@ -452,3 +453,250 @@ def _register():
 
 
 _register()
+
+
+# --- the input gain beta of an input-output linearization (stage 06 Q4) --------------------------
+INPUT_GAIN_DOC = """Check ``beta`` of ``y'' = alpha + beta r``: the input's gain on one coordinate's
+    acceleration (the input-output linearization of ``output``), an expression.
+
+    The reference is the model's own: ``beta = [M^-1 B]_k`` for the coordinate ``k`` named by
+    ``output`` (``M`` the mass matrix, ``B`` the input's column of ``M q'' = f + B r``), at
+    configurations over a full turn of every angle (the angles where cos and sin vanish among
+    them) and three sets of parameter values (the defaults and two perturbed ones, so that a
+    number typed for a parameter is caught). Besides the coordinates and the parameters, the
+    answer may keep the symbols of a derivation by hand: ``M11, M12, M21, M22, ...`` (the
+    entries of ``M``), ``detM`` (its determinant), ``f1, f2, ...`` (the forcing without the
+    input) and ``b1, b2, ...`` (the input's coefficient in each row; ``b`` when one row carries
+    it): each is replaced by the model's value. Diagnoses the input's coefficient itself
+    (``b = k_t/R_m``, the mass matrix not inverted), the other coordinate's gain, the sign of
+    Cramer's rule, ``detM`` left out, the torque's gain for the voltage's.
+
+    Parameters
+    ----------
+    answer : sympy expression
+    model : Model
+        With one input (e.g. ``cl.furuta_pendulum()``).
+    output : str, keyword-only
+        The coordinate whose acceleration the gain is of (default ``"theta2"``).
+
+    Examples
+    --------
+    The arm's gain (``theta1''`` per volt) of the Furuta pendulum:
+
+    >>> import sympy as sp, course_lib as cl
+    >>> M22, detM, k_t, R_m = sp.symbols("M22 detM k_t R_m")
+    >>> model = cl.furuta_pendulum()
+    >>> input_gain(M22 * k_t / (R_m * detM), model, output="theta1").status
+    'pass'
+    >>> print(input_gain(k_t / R_m, model, output="theta1").diagnosis)  # doctest: +ELLIPSIS
+    Your beta is the input's own coefficient b = k_t/R_m in the equation of theta1: V_m ...
+    """
+
+_GAIN_SEED = 606
+_GAIN_SAMPLES = 24
+
+
+def _gain_model(ref, opts):
+    """``(model, k, names, q, rates)``: the model, the output's index and the plain names."""
+    from ..symbols import to_plain
+    model = ref.model
+    eom = ref.eom
+    q = [str(to_plain(c)) for c in eom.q]
+    output = opts["output"]
+    if not isinstance(output, str) or output not in q:
+        raise AnswerError("invalid", f"output must be one of the coordinates "
+                                     f"{', '.join(q)}; got {output!r}.")
+    if len(eom.inputs) != 1:
+        raise AnswerError("invalid", "this check is about a model with one input (the gain "
+                                     "beta of y'' = alpha + beta r); this is a problem in the "
+                                     "question itself.")
+    return model, q.index(output), q
+
+
+def _gain_programs(ref):
+    """Numeric M(q, p), B(q, p), f(q, q', p) (the forcing at zero input) of the model."""
+    def build():
+        from ..symbols import to_plain
+        eom = ref.eom
+        r0 = {u: 0 for u in eom.inputs}
+        M = to_plain(eom.mass_matrix)
+        Bm = to_plain(eom.actuation)
+        F = to_plain(sp.Matrix(eom.forcing).subs(r0))
+        names = sorted({str(s) for e in (M, Bm, F) for s in e.free_symbols})
+        syms = [sp.Symbol(n) for n in names]
+        return names, [(e.shape, sp.lambdify(syms, list(e), "numpy")) for e in (M, Bm, F)]
+    return ref.memo(("input gain programs",), build)
+
+
+def _entries(program, args, n):
+    """A lambdified matrix (shape, f) at ``args``: an array (rows, cols, n)."""
+    shape, f = program
+    return np.array([np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in f(*args)]) \
+        .reshape(shape + (n,))
+
+
+def _gain_samples(ref, q, rates, sets=3):
+    """Environments (name -> (N,) arrays): coordinates over a full turn (with 0, pi/2, pi,
+    3 pi/2 among them), rates, parameters (the defaults and two sets perturbed by 6 %)."""
+    model = ref.model
+    rng = np.random.default_rng(_GAIN_SEED)
+    special = np.array([0.0, np.pi / 2, np.pi, 3 * np.pi / 2, np.pi / 4, -2.0])
+    envs = []
+    for k in range(sets):
+        values = model.defaults()
+        if k:
+            values = {n: v * (1 + 0.06 * rng.uniform(-1, 1)) for n, v in values.items()}
+        n = _GAIN_SAMPLES
+        env = {name: np.full(n, float(v)) for name, v in values.items()}
+        for j, name in enumerate(q):
+            col = rng.uniform(-np.pi, np.pi, n)
+            col[:len(special)] = np.roll(special, j)
+            env[name] = col
+        for name in rates:
+            env[name] = rng.uniform(-2.0, 2.0, n)
+        envs.append(env)
+    return envs
+
+
+def _gain_placeholders(ref, env, k):
+    """The model's values of the hand symbols, and the reference beta, at ``env``."""
+    names, (pM, pB, pF) = _gain_programs(ref)
+    args = [env[nm] for nm in names]
+    n_s = len(next(iter(env.values())))
+    M = _entries(pM, args, n_s)
+    B = _entries(pB, args, n_s)[:, 0]
+    F = _entries(pF, args, n_s)[:, 0]
+    nq = M.shape[0]
+    Mt = np.moveaxis(M, -1, 0)
+    det = np.linalg.det(Mt)
+    beta = np.linalg.solve(Mt, np.moveaxis(B, -1, 0)[..., None])[..., 0].T     # (nq, N)
+    hand = {f"M{i + 1}{j + 1}": M[i, j] for i in range(nq) for j in range(nq)}
+    hand.update({f"f{i + 1}": F[i] for i in range(nq)}, detM=det)
+    hand.update({f"b{i + 1}": B[i] for i in range(nq)})
+    rows = np.flatnonzero(np.abs(B).max(1) > 0)
+    if len(rows) == 1:
+        hand["b"] = B[rows[0]]
+    return hand, beta, M, B, det
+
+
+def _gain_mistakes(k, beta, M, B, det):
+    """The plausible wrong betas at the samples: key -> (values, diagnosis)."""
+    nq = M.shape[0]
+    row = int(np.argmax(np.abs(B).max(1)))
+    out = {"input_coefficient": (B[k] if k == row else B[row], "coefficient")}
+    out["sign"] = (-beta[k], "sign")
+    if nq > 1:
+        other = (k + 1) % nq
+        out["other_coordinate"] = (beta[other], "other")
+        adj = beta[k] * det
+        out["det_missing"] = (adj, "det")
+        out["input_missing"] = (beta[k] / np.where(B[row] == 0, 1.0, B[row]), "torque")
+    return out
+
+
+def _gain_diagnosis(which, b_text, k, q, row, inp):
+    """What the mistake ``which`` is, told in the model's names (``row``: the input's row)."""
+    out = q[k]
+    texts = {
+        "coefficient": (f"Your beta is the input's own coefficient b = {b_text} in the equation "
+                        f"of {q[row]}: {inp} enters that row of M q'' = f + b {inp}, and reaches "
+                        f"{out}'' only through the mass matrix. Solve M q'' = f + b {inp} for "
+                        f"the accelerations (Cramer's rule) and take the coefficient of {inp} "
+                        f"in {out}''."),
+        "sign": (f"Your beta has the wrong sign: by Cramer's rule {out}'' is the determinant "
+                 "with the right-hand side in its column divided by detM; for 2 x 2, "
+                 f"theta2'' = (M11 (f2 + b2 {inp}) - M21 (f1 + b1 {inp})) / detM."),
+        "other": (f"Your beta is the gain of the other coordinate ({q[(k + 1) % len(q)]}''): "
+                  f"take the row of {out}'' in the solution of M q'' = f + b {inp}."),
+        "det": "Your beta is missing the division by detM (Cramer's rule divides by det M).",
+        "torque": (f"Your beta is the gain of the torque on {q[row]}'s row, not of {inp}: "
+                   f"{inp} acts there as b {inp} with b = {b_text}; multiply by it."),
+    }
+    return texts[which]
+
+
+def judge_input_gain(kind, answer, ref, opts, meta):
+    """The judge of ``input_gain`` (see :data:`INPUT_GAIN_DOC`)."""
+    from .compare import compile_answer
+    from .normalize import to_table, unknown_message
+    from ..symbols import to_plain
+    table = to_table(answer, "your beta")
+    if table.shape != (1, 1):
+        raise AnswerError("invalid", f"your beta is a single expression (the coefficient of the "
+                                     f"input); yours is {table.container} of shape "
+                                     f"{table.shape[0]}x{table.shape[1]}.")
+    ref.require_eom(kind.label)
+    model, k, q = _gain_model(ref, opts)
+    eom = ref.eom
+    rates = [f"{c}_dot" for c in q]
+    inputs = [str(to_plain(u)) for u in eom.inputs]
+    prog = compile_answer(table, who="your beta")
+    bad = sorted(prog.names & set(inputs))
+    if bad:
+        raise AnswerError("invalid", f"your beta contains {', '.join(bad)}: beta is the "
+                                     f"coefficient of {bad[0]} in {q[k]}'' = alpha + beta "
+                                     f"{bad[0]}, so it cannot contain {bad[0]} itself; take the "
+                                     f"derivative of your {q[k]}'' with respect to {bad[0]}.")
+    envs = _gain_samples(ref, q, rates)
+    hand_names = set(_gain_placeholders(ref, {n: v[:1] for n, v in envs[0].items()}, k)[0])
+    allowed = set(model.defaults()) | set(q) | set(rates) | hand_names
+    unknown = prog.names - allowed
+    if unknown:
+        raise AnswerError("invalid", unknown_message(
+            unknown, sorted(allowed), where="this question",
+            listing=f"It may use the coordinates ({', '.join(q)}), the parameters and the "
+                    f"symbols of the hand derivation ({', '.join(sorted(hand_names))})."))
+    parts, refs, extra = [], [], []
+    for env in envs:
+        hand, beta, M, B, det = _gain_placeholders(ref, env, k)
+        values, _ = prog.run({**env, **hand})
+        parts.append(np.broadcast_to(np.asarray(values[0], dtype=complex), beta[k].shape))
+        refs.append(beta[k])
+        extra.append(_gain_mistakes(k, beta, M, B, det))
+        extra_rows = B
+    S = np.concatenate(parts)
+    R = np.concatenate(refs)
+    if np.abs(S.imag).max() > 1e-9 * max(1.0, np.abs(S.real).max()) or \
+            not np.all(np.isfinite(S)):
+        raise AnswerError("invalid", "your beta is not a finite real number at some "
+                                     "configurations (a division by zero?): check it.")
+    S = S.real
+    tol = float(opts["rtol"]) * np.abs(R).max() + float(opts["atol"])
+    details = {"output": q[k], "samples": int(R.size)}
+    if np.all(np.abs(S - R) <= tol):
+        return make_result("pass", "correct.", meta, equivalent=True, details=details)
+    bad = np.flatnonzero(np.abs(S - R) > tol)
+    message = (f"your beta is not the model's gain of {inputs[0]} on {q[k]}'' at {len(bad)} of "
+               f"{R.size} sample configurations.")
+    diagnosis = None
+    if opts["diagnose"]:
+        b_text = _input_coefficient_text(eom)
+        for key in extra[0]:
+            values = np.concatenate([e[key][0] for e in extra])
+            if np.all(np.abs(S - values) <= tol) and np.any(np.abs(values - R) > tol):
+                details["matched"] = key
+                row = int(np.argmax(np.abs(extra_rows).max(1)))
+                diagnosis = _gain_diagnosis(extra[0][key][1], b_text, k, q, row, inputs[0])
+                break
+        else:
+            n0 = len(refs[0])
+            if np.all(np.abs(S[:n0] - R[:n0]) <= tol):
+                details["matched"] = "numbers"
+                diagnosis = ("It is right at the default parameter values only: you typed a "
+                             "number where a parameter's symbol belongs; keep the symbols so "
+                             "your answer holds for any parameter values.")
+    return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
+                       details=details)
+
+
+def _input_coefficient_text(eom):
+    from ..symbols import to_plain
+    col = [to_plain(e) for e in sp.Matrix(eom.actuation)]
+    nonzero = [e for e in col if e != 0]
+    return str(nonzero[0]) if len(nonzero) == 1 else "b_i"
+
+
+def input_gain_entry(Kind):
+    """The :data:`~course_lib.check.kinds.KINDS` entry of ``input_gain``."""
+    return Kind("input_gain", "input gain beta", judge_input_gain, prefix="beta",
+                options={"output": "theta2"}, doc=INPUT_GAIN_DOC)

@@ -506,6 +506,7 @@ KINDS.update({
 })
 # end parallel platforms (stage 04)
 KINDS["lqr_gain"] = _control.entry(Kind)  # the LQR gain (stage 06): course_lib/check/control.py
+KINDS["input_gain"] = _control.input_gain_entry(Kind)  # beta of y'' = alpha + beta r (stage 06)
 for _kind in KINDS.values():
     LABELS.setdefault(_kind.name, _kind.label)
 
