@@ -57,6 +57,17 @@ def jacobian_rows(*, squared=False, rotated=True):
     return A, B
 
 
+def textbook_rows():
+    """A_i = [(B_i - C_i)^T, (R b_i) x (B_i - C_i)]: the direction not divided by its length."""
+    A = sp.zeros(3, 3)
+    for i in range(3):
+        C = sp.Matrix(A_PTS[i]) + L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
+        e = platform_joint(i) - C
+        arm = ROT * sp.Matrix(B_PTS[i])
+        A[i, :] = sp.Matrix([[e[0], e[1], arm[0] * e[1] - arm[1] * e[0]]])
+    return A
+
+
 def closure_forms(i=0, *, rotated=True):
     Bp = platform_joint(i, rotated=rotated)
     e = Bp - sp.Matrix(A_PTS[i]) - L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])

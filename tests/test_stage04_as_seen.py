@@ -25,8 +25,8 @@ import course_lib as cl
 import test_graded_as_seen as gas  # noqa: E402  (tests/ is on sys.path)
 from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
-from stage04_answers import (L1, L2, closure_forms, jacobian_rows, leg_angle,  # tests/ on sys.path
-                             leg_angle_acos_form, slider_B, slider_travel)
+from stage04_answers import (L1, L2, TH, closure_forms, jacobian_rows, leg_angle,  # tests/ on path
+                             leg_angle_acos_form, slider_B, slider_travel, textbook_rows, x)
 
 MODEL = cl.models.three_rrr()
 PRR = cl.models.three_prr()
@@ -70,6 +70,16 @@ def corpus():
              "fail", "offset_unrotated", "without the platform's rotation"),
         Case("closure unrotated vector", "leg_closure", closure_forms(rotated=False)["vector"],
              "fail", "offset_unrotated"),
+        Case("closure: the IK of mode +1", "leg_closure", TH[0] - leg_angle(), "fail",
+             "one_working_mode", "in working mode +1 only"),
+        Case("closure: the IK of mode -1", "leg_closure", TH[0] - leg_angle(mode=-1), "fail",
+             "one_working_mode", "in working mode -1 only"),
+        Case("closure of leg 2 for leg 1", "leg_closure", closure_forms(1)["squared"], "fail",
+             "other_leg", "closure of leg 2, not of leg 1"),
+        Case("closure times x", "leg_closure", x * sq, "fail", "factor_vanishes",
+             "zero also where leg 1 is not assembled"),
+        Case("closure plus leg 2's", "leg_closure", sq + closure_forms(1)["squared"], "fail",
+             "legs_mixed", "changes when leg 2's joint moves"),
     ]
     ik = leg_angle()
     cases += [
@@ -121,6 +131,25 @@ def corpus():
              "pass", options=jB),
         Case("A for B", "platform_jacobian", A, "fail", "jacobians_swapped", options=jB),
         Case("B typed L1", "platform_jacobian", B.subs(L1, 0.2), "fail", "numbers", options=jB),
+        Case("A half squared closure", "platform_jacobian", As / 2, "pass",
+             text="every row is L2 times", options=jA),
+        Case("A 3 x squared closure", "platform_jacobian", 3 * As, "pass",
+             text="every row is 6*L2 times", options=jA),
+        Case("A squared closure / 4", "platform_jacobian", As / 4, "pass",
+             text="every row is 0.5*L2 times", options=jA),
+        Case("A textbook (B_i - C_i)", "platform_jacobian", textbook_rows(), "pass",
+             text="every row is L2 times", options=jA),
+        Case("A row 0 times x", "platform_jacobian", sp.Matrix.vstack(x * A[0, :], A[1:, :]),
+             "fail", "factor_vanishes", "row 0 of your A (leg 1)", options=jA),
+        Case("B pair (A, B)", "platform_jacobian", (A, B), "pass", options=jB),
+        Case("B pair squared", "platform_jacobian", (As, Bs), "pass",
+             text="your A's rows carry the same factors", options=jB),
+        Case("B pair as a dict", "platform_jacobian", {"A": As / 2, "B": Bs / 2}, "pass",
+             options=jB),
+        Case("B pair, B = df/dq", "platform_jacobian", (A, -B), "pass",
+             text="A x' + B q' = 0", options=jB),
+        Case("B pair, A squared and B not", "platform_jacobian", (As, B), "fail",
+             "factors_differ", "different row factors", options=jB),
     ]
     p = MODEL.defaults()
     jM = {"pose": POSE, "mode": [1, 1, 1]}

@@ -19,7 +19,7 @@ from course_lib.models.mutations import PROVIDERS, _provider_of
 from course_lib.models.mutations.parallel_platform import platform_mutations
 from stage04_answers import (A_PTS, B_PTS, L1, L2, PSI, ROT, TH, closure_forms,  # noqa: F401
                              jacobian_rows, leg_angle, leg_angle_acos_form, phi, platform_joint,
-                             x, y)  # tests/ is on sys.path
+                             textbook_rows, x, y)  # tests/ is on sys.path
 
 POSE = [0.02, 0.01, 0.2]
 
@@ -343,17 +343,6 @@ def test_the_closure_of_another_leg_is_named(rrr):
     assert "identity" not in r.message + (r.diagnosis or "")
 
 
-def textbook_rows():
-    """A_i = [(B_i - C_i)^T, (R b_i) x (B_i - C_i)]: the direction not divided by its length."""
-    A = sp.zeros(3, 3)
-    for i in range(3):
-        C = sp.Matrix(A_PTS[i]) + L1 * sp.Matrix([sp.cos(TH[i]), sp.sin(TH[i])])
-        e = platform_joint(i) - C
-        arm = ROT * sp.Matrix(B_PTS[i])
-        A[i, :] = sp.Matrix([[e[0], e[1], arm[0] * e[1] - arm[1] * e[0]]])
-    return A
-
-
 @pytest.mark.parametrize("name, factor, words", [
     ("half squared closure", sp.Rational(1, 2), "every row is L2 times the library's"),
     ("3 x squared closure", 3, "every row is 6*L2 times the library's"),
@@ -394,3 +383,15 @@ def test_a_row_factor_that_vanishes_in_the_workspace_fails(rrr, factor):
     assert r.status == "fail", r.message
     assert r.details["matched"] == "factor_vanishes"
     assert "row 0" in r.diagnosis.lower() and "vanishes" in r.diagnosis
+
+
+def test_the_solution_checks_b_with_the_pair_so_that_factors_are_compared():
+    from pathlib import Path
+
+    import nbformat
+
+    from course_lib.grading.assignment import scan_checks
+    nb = nbformat.read(Path(__file__).resolve().parents[1] / "solutions" /
+                       "04_parallel_platforms.ipynb", as_version=4)
+    sites = {s["id"]: s for s in scan_checks(nb)}
+    assert sites["B"]["answer"] == "(A, B)" and sites["A"]["answer"] == "A"

@@ -165,3 +165,56 @@ def test_at_most_six_assembly_modes(rrr, path, cell_id, pattern):
         assert fk.count <= 6
         counts.append(fk.count)
     assert max(counts) >= 2
+
+
+# --- every route to det A that Question 5 suggests is workable (issue 18: A.det() took a minute) --
+def _bisect(det_at, lo=-0.3, hi=-0.65, width=2e-4):
+    """The sign change of det_at between lo and hi (the solution's bisection, to ``width``)."""
+    start = np.sign(det_at(lo))
+    assert np.sign(det_at(hi)) != start, "det A has no sign change on the interval"
+    while abs(hi - lo) > width:
+        mid = (lo + hi) / 2
+        if np.sign(det_at(mid)) == start:
+            lo = mid
+        else:
+            hi = mid
+    return (lo + hi) / 2
+
+
+def test_each_route_to_det_a_the_text_suggests_finds_the_singular_angle(rrr):
+    """The routes of s04-22, each run as a student would (no timing here: the rule that each
+    runs in seconds is kept in review); the fully symbolic A.det() the text warns against is
+    measured only by its size."""
+    import sympy as sp
+
+    from stage04_answers import TH, jacobian_rows, phi, x, y      # tests/ is on sys.path
+    sentence = text(SOLUTION, "s04-22")
+    for words in ("Put the numbers in first", "`A.subs(values).subs({x: 0, y: 0})`",
+                  "`np.linalg.det`", "Not `A.det()` of the fully symbolic `A`"):
+        assert words in sentence, (words, sentence)
+    match = re.search(r"some (\d[\d ]*) operations", sentence)
+    assert match, f"s04-22 no longer states the size of A.det():\n{sentence}"
+    ops = float(match.group(1).replace(" ", ""))
+    g = cl.models.parallel.geometry(rrr)
+    A, _ = jacobian_rows(squared=True)             # f.jacobian([x, y, phi]), as the solution
+    values = {sp.Symbol(k): v for k, v in rrr.defaults().items()}
+    on_the_spot = A.subs(values).subs({x: 0, y: 0})
+
+    def joints(angle):
+        return pk.inverse_kinematics(g, [0.0, 0.0, angle])
+
+    det_of_substituted = sp.lambdify([phi, *TH], on_the_spot.det())       # the solution's
+    numbers_of_A = sp.lambdify([phi, *TH], on_the_spot)
+    routes = {
+        "det of the substituted matrix": lambda a: det_of_substituted(a, *joints(a)),
+        "np.linalg.det of the numbers": lambda a: np.linalg.det(
+            np.array(numbers_of_A(a, *joints(a)), dtype=float)),
+        "numbers put in, then .det()": lambda a: float(on_the_spot.subs(
+            {phi: a, **dict(zip(TH, joints(a), strict=True))}).det()),
+    }
+    for name, det_at in routes.items():
+        found = _bisect(det_at)
+        r = cl.check.singular_angle(found, rrr)
+        assert r.status == "pass", (name, found, r.message)
+    # the route the text warns against: its size, as stated
+    assert 0.8 * ops < sp.count_ops(A.det()) < 1.25 * ops
