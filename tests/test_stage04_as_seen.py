@@ -77,7 +77,7 @@ def corpus():
         Case("closure of leg 2 for leg 1", "leg_closure", closure_forms(1)["squared"], "fail",
              "other_leg", "closure of leg 2, not of leg 1"),
         Case("closure times x", "leg_closure", x * sq, "fail", "factor_vanishes",
-             "zero also where leg 1 is not assembled"),
+             "carries a factor that vanishes"),
         Case("closure plus leg 2's", "leg_closure", sq + closure_forms(1)["squared"], "fail",
              "legs_mixed", "changes when leg 2's joint moves"),
     ]

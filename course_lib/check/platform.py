@@ -43,6 +43,7 @@ import sympy as sp
 
 from ..models.mutations.parallel_platform import kinematic_mistakes
 from .compare import compile_answer
+from .evaluate import Program
 from .normalize import AnswerError, residual, to_table, unknown_message
 from .result import make_result
 
@@ -315,10 +316,13 @@ def _program(answer, shape, what, allowed, forbidden, why):
     return prog
 
 
-def _run(prog, envs, what):
+def _run(prog, envs, what, *, precise=True):
+    """The answer's values at every environment, concatenated; ``precise=False`` skips the
+    high-precision second look at cancelling sums (a closure cancels at every assembled sample
+    by construction, and is judged against the leg's length, not its terms)."""
     parts = []
     for env in envs:
-        values, _ = prog.run(env)
+        values, _ = prog.run(env) if precise else Program.run(prog, env)
         parts.append(values)
     values = np.concatenate(parts, axis=-1)
     if np.iscomplexobj(values):
@@ -460,11 +464,20 @@ def _closure_values(prog, found, model, leg):
     each other leg moved: ``on`` (k, N), ``off`` (2, k, N), ``others`` {j: (k, N)}."""
     def at(shift=None, which=leg):
         cs = found if shift is None else [_off_manifold(c, which, shift) for c in found]
-        return _run(prog, [c.env(model) for c in cs], "loop closure")
+        return _run(prog, [c.env(model) for c in cs], "loop closure", precise=False)
     on = at()
     off = np.stack([at(0.3), at(-0.3)])
     others = {j: at(0.3, j) for j in range(3) if j != leg}
-    return on, off, others
+    # the closure's factor over the library's f = |B - C| - r: its rate across the assembled
+    # set (the leg's joint moved by +-h) over df/dq = -B_ii
+    h = 1e-6
+    rate = (at(h, leg) - at(-h, leg)) / (2 * h * _shift_unit(found[0].geometry))
+    df = np.concatenate([-c.jacobians().B[..., leg, leg] for c in found])
+    return on, off, others, rate / df
+
+
+def _shift_unit(g):
+    return g.length if g.actuator == "prismatic" else 1.0
 
 
 def _one_mode_diagnosis(on, found, leg, tol, scale, revolute):
@@ -479,9 +492,11 @@ def _one_mode_diagnosis(on, found, leg, tol, scale, revolute):
     return None
 
 
-def _closure_outcome(on, off, others, tol, scale):
+def _closure_outcome(on, off, others, factor, sets, tol, scale):
     """What the values say: "pass", "identity", "other_leg" (with the leg), "factor_vanishes"
-    (with the sample), "legs_mixed" (with the leg) or "not_zero"."""
+    (with the sample), "legs_mixed" (with the leg) or "not_zero". ``factor`` (k, N): the
+    closure over the library's near each sample; it must not vanish (zero, or both signs in one
+    parameter set), nor must the closure where the leg's joint is moved."""
     if not np.all(np.abs(on) <= tol * scale):
         return "not_zero", None
     moved = np.abs(off).max(1).max(0)               # (N,): largest over components and shifts
@@ -492,6 +507,13 @@ def _closure_outcome(on, off, others, tol, scale):
         return ("other_leg", nonzero[0]) if nonzero else ("identity", None)
     if np.any(zero_moved):
         return "factor_vanishes", int(np.flatnonzero(zero_moved)[0])
+    if factor.shape[0] == 1:
+        at = _vanishes(factor[0], sets)
+    else:                                   # a vector loop: its rate must not be zero
+        size = np.abs(factor).max(0)
+        at = int(np.argmin(size)) if np.any(size <= 1e-7 * size.max()) else None
+    if at is not None:
+        return "factor_vanishes", at
     mixed = [j for j, v in other_nonzero.items() if v]
     if mixed:
         return "legs_mixed", mixed[0]
@@ -523,12 +545,13 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
                     if not table.scalar else table.entries[0], table.shape if not table.scalar
                     else (1, 1), "loop closure", allowed, (),
                     {"layout": "", "forbidden": ""})
-    on, off, others = _closure_values(prog, found, model, leg - 1)
+    on, off, others, factor = _closure_values(prog, found, model, leg - 1)
     g = found[0].geometry
     scale = np.abs(off).max() + g.length
     details = {"leg": leg, "samples": int(on.shape[-1]),
                "working_modes": [int(m) for m in g.leg_modes]}
-    outcome, where = _closure_outcome(on, off, others, tol, scale)
+    sets = np.concatenate([np.full(len(c.pose), k) for k, c in enumerate(found)])
+    outcome, where = _closure_outcome(on, off, others, factor, sets, tol, scale)
     if outcome == "pass":
         return make_result("pass", "correct: it vanishes exactly where the leg is assembled, in "
                                    "every working mode.", meta, equivalent=True, details=details)
@@ -551,8 +574,10 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
         sizes = [len(c.pose) for c in found]
         case_k = int(np.searchsorted(np.cumsum(sizes), where, side="right"))
         k = where - int(np.sum(sizes[:case_k]))
-        message = (f"your loop closure is zero also where leg {leg} is not assembled (its joint "
-                   f"moved), e.g. at {_pose_text(found[case_k], k)}: it says nothing there.")
+        message = (f"your loop closure carries a factor that vanishes: near "
+                   f"{_pose_text(found[case_k], k)} it is zero also where leg {leg} is not "
+                   f"assembled (its joint moved), or it changes sign between assembled "
+                   f"configurations: there it says nothing.")
         if opts["diagnose"]:
             details["matched"] = "factor_vanishes"
             diagnosis = ("Your closure carries a factor that vanishes at some configurations "
