@@ -66,7 +66,7 @@ DOC = """Check a state-feedback gain ``K`` for ``r = -K x`` (the LQR gain), stat
     >>> import numpy as np, sympy as sp, control, course_lib as cl
     >>> model = cl.furuta_pendulum()
     >>> up = cl.linearize(model, {"theta2": sp.pi})
-    >>> Q, R = np.diag([5.0, 10.0, 0.1, 0.1]), np.array([[1.0]])
+    >>> Q, R = np.diag([1.0, 20.0, 0.5, 0.5]), np.array([[2.0]])
     >>> K, S, E = control.lqr(up.A, up.B, Q, R)
     >>> lqr_gain({"K": K, "Q": Q, "R": R}, model, equilibrium={"theta2": sp.pi}).status
     'pass'

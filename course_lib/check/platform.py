@@ -571,11 +571,8 @@ def judge_leg_closure(kind, answer, ref, opts, meta):
         return make_result("fail", message, meta, wrong=[(0, 0)], diagnosis=diagnosis,
                            details=details)
     if outcome == "factor_vanishes":
-        sizes = [len(c.pose) for c in found]
-        case_k = int(np.searchsorted(np.cumsum(sizes), where, side="right"))
-        k = where - int(np.sum(sizes[:case_k]))
         message = (f"your loop closure carries a factor that vanishes: near "
-                   f"{_pose_text(found[case_k], k)} it is zero also where leg {leg} is not "
+                   f"{_where(found, where)} it is zero also where leg {leg} is not "
                    f"assembled (its joint moved), or it changes sign between assembled "
                    f"configurations: there it says nothing.")
         if opts["diagnose"]:
@@ -958,17 +955,19 @@ DOCS["leg_inverse_kinematics"] = """Check one leg's inverse kinematics: the actu
 
     Examples
     --------
+    Leg 2 of the 3-RRR:
+
     >>> import sympy as sp, course_lib as cl
-    >>> x, y, phi, xA1, yA1, xb1, yb1, L1, L2 = sp.symbols("x y phi xA1 yA1 xb1 yb1 L1 L2")
-    >>> Bx = x + xb1*sp.cos(phi) - yb1*sp.sin(phi)
-    >>> By = y + xb1*sp.sin(phi) + yb1*sp.cos(phi)
-    >>> dx, dy = Bx - xA1, By - yA1
+    >>> x, y, phi, xA2, yA2, xb2, yb2, L1, L2 = sp.symbols("x y phi xA2 yA2 xb2 yb2 L1 L2")
+    >>> Bx = x + xb2*sp.cos(phi) - yb2*sp.sin(phi)
+    >>> By = y + xb2*sp.sin(phi) + yb2*sp.cos(phi)
+    >>> dx, dy = Bx - xA2, By - yA2
     >>> d2 = dx**2 + dy**2
     >>> beta = sp.acos((L1**2 + d2 - L2**2) / (2*L1*sp.sqrt(d2)))
     >>> model = cl.models.three_rrr()
-    >>> leg_inverse_kinematics(sp.atan2(dy, dx) + beta, model, leg=1, mode=1).status
+    >>> leg_inverse_kinematics(sp.atan2(dy, dx) + beta, model, leg=2, mode=1).status
     'pass'
-    >>> r = leg_inverse_kinematics(sp.atan2(dy, dx) - beta, model, leg=1, mode=1)
+    >>> r = leg_inverse_kinematics(sp.atan2(dy, dx) - beta, model, leg=2, mode=1)
     >>> print(r.diagnosis)  # doctest: +ELLIPSIS
     Your angle matches the other working mode of the leg. Each leg reaches ...
     """
