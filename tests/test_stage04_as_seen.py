@@ -150,6 +150,11 @@ def corpus():
              text="A x' + B q' = 0", options=jB),
         Case("B pair, A squared and B not", "platform_jacobian", (As, B), "fail",
              "factors_differ", "different row factors", options=jB),
+        Case("B pair, A not answered", "platform_jacobian", (..., B), "pass", options=jB),
+        Case("B pair, B not answered", "platform_jacobian", (A, ...), "unanswered", None,
+             "replace `...` by your B", options=jB),
+        Case("B pair, neither answered", "platform_jacobian", (..., ...), "unanswered", None,
+             "not answered yet", options=jB),
     ]
     p = MODEL.defaults()
     jM = {"pose": POSE, "mode": [1, 1, 1]}

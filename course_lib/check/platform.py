@@ -44,7 +44,7 @@ import sympy as sp
 from ..models.mutations.parallel_platform import kinematic_mistakes
 from .compare import compile_answer
 from .evaluate import Program
-from .normalize import AnswerError, residual, to_table, unknown_message
+from .normalize import AnswerError, is_unanswered, residual, to_table, unknown_message
 from .result import make_result
 
 __all__ = ["Case", "cases", "mode_cases", "judge_leg_ik", "judge_jacobian", "judge_leg_closure", "DOCS",
@@ -755,9 +755,13 @@ def _split_pair(answer, matrix):
         pair = {str(k): v for k, v in answer.items()}
         return pair[matrix], pair["B" if matrix == "A" else "A"]
     if isinstance(answer, (list, tuple)) and len(answer) == 2 and \
-            all(_is_matrix(a) for a in answer):
+            all(_is_matrix(a) or is_unanswered(a) for a in answer) and \
+            any(_is_matrix(a) for a in answer):
         A, B = answer
-        return (A, B) if matrix == "A" else (B, A)
+        judged, other = (A, B) if matrix == "A" else (B, A)
+        if is_unanswered(judged):
+            raise AnswerError("unanswered", f"not answered yet: replace `...` by your {matrix}.")
+        return judged, None if is_unanswered(other) else other
     return answer, None
 
 
