@@ -174,8 +174,9 @@ def test_platform_jacobian_soundness(rrr):
 
 
 # --- lqr_gain -----------------------------------------------------------------------------------------
-def test_lqr_gain_soundness():
-    from test_stage06_check import UP, ab, gain, model       # A, B by finite differences
+def lqr_cases():
+    """[(name, answer, options, sound)] about upright (the gains by SciPy's Riccati solver)."""
+    from test_stage06_check import ab, gain       # A, B by finite differences
     A, B = ab()
     Q, R = np.diag([5.0, 10.0, 0.1, 0.1]), np.array([[1.0]])
     weights = [(Q, R), (np.diag([1.0, 50.0, 0.0, 0.0]), np.array([[0.5]])),
@@ -208,8 +209,13 @@ def test_lqr_gain_soundness():
     other = weights[1]
     cases.append(("gain of other weights, handed in with Q", {"K": gain(A, B, *other), "Q": Q,
                                                                "R": R}, {}, False))
+    return cases
+
+
+def test_lqr_gain_soundness():
+    from test_stage06_check import UP, model
     results = []
-    for name, answer, opts, sound in cases:
+    for name, answer, opts, sound in lqr_cases():
         r = cl.check.lqr_gain(answer, model(), equilibrium=UP, **opts)
         results.append((name, sound, r.status))
         assert "Please tell" not in r.message, (name, r.message)
