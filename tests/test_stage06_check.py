@@ -220,3 +220,22 @@ def test_beta_mistakes_are_diagnosed(answer, key, words):
 def test_beta_bad_input(answer, status, words):
     r = cl.check.input_gain(answer, model(), output="theta2")
     assert r.status == status and words in r.message, r.message
+
+
+BAD = {"placeholder": ..., "None": None, "text": "beta", "bool": True, "dict": {"a": 1},
+       "set": {1}, "function": lambda v: v, "nan": sp.nan, "oo": sp.oo, "imaginary": sp.I * th2,
+       "relational": th2 > 1, "Integral": sp.Integral(th2, th2),
+       "MatrixSymbol": sp.MatrixSymbol("M", 2, 2), "3-d array": np.zeros((2, 2, 2)),
+       "f(t)": sp.Function("f")(sp.Symbol("t")), "empty list": [], "complex": 1 + 2j,
+       "zero over detM": 1 / (detM - detM), "rate": sp.Symbol("theta2_dot")}
+
+
+@pytest.mark.parametrize("label", sorted(BAD))
+def test_beta_bad_inputs_get_a_message_not_a_traceback(label):
+    r = cl.check.input_gain(BAD[label], model(), output="theta2")
+    assert r.status in ("invalid", "unanswered", "fail"), (label, r.message)
+    assert "Please tell your instructor" not in r.message, (label, r.message)
+    if label == "placeholder":
+        assert r.status == "unanswered"
+    if label == "text":
+        assert "text" in r.message
