@@ -19,7 +19,7 @@ from course_lib.models.mutations import PROVIDERS, _provider_of
 from course_lib.models.mutations.parallel_platform import platform_mutations
 from stage04_answers import (A_PTS, B_PTS, L1, L2, PSI, ROT, TH, closure_forms,  # noqa: F401
                              jacobian_rows, leg_angle, leg_angle_acos_form, phi, platform_joint,
-                             x, y)  # tests/ is on sys.path
+                             textbook_rows, x, y)  # tests/ is on sys.path
 
 POSE = [0.02, 0.01, 0.2]
 
@@ -324,3 +324,74 @@ def test_no_traceback_on_the_platform(rrr, kind):
             assert r.status == "unanswered"
         if label == "text":
             assert "text" in r.message, (kind, r.message)
+
+
+# --- soundness (issue 18): a closure holds in every working mode; any consistent row factor -----
+def test_inverse_kinematics_of_one_working_mode_is_no_loop_closure(rrr):
+    """theta1 - IK(+1) vanishes where leg 1 is assembled with its elbow left, not right."""
+    for mode in (1, -1):
+        r = cl.check.leg_closure(TH[0] - leg_angle(0, mode=mode), rrr, leg=1)
+        assert r.status == "fail", r.message
+        assert r.details["matched"] == "one_working_mode"
+        assert f"working mode {mode:+d} only" in r.diagnosis
+
+
+def test_the_closure_of_another_leg_is_named(rrr):
+    r = cl.check.leg_closure(closure_forms(1)["squared"], rrr, leg=1)
+    assert r.status == "fail" and r.details["matched"] == "other_leg"
+    assert "closure of leg 2, not of leg 1" in r.diagnosis
+    assert "identity" not in r.message + (r.diagnosis or "")
+
+
+@pytest.mark.parametrize("name, factor, words", [
+    ("half squared closure", sp.Rational(1, 2), "every row is L2 times the library's"),
+    ("3 x squared closure", 3, "every row is 6*L2 times the library's"),
+    ("squared closure / 4", sp.Rational(1, 4), "every row is 0.5*L2 times the library's"),
+])
+def test_any_consistent_constant_row_factor_passes(rrr, name, factor, words):
+    As, Bs = jacobian_rows(squared=True)
+    for J, which in ((factor * As, "A"), (factor * Bs, "B")):
+        r = cl.check.platform_jacobian(J, rrr, matrix=which)
+        assert r.status == "pass", (name, which, r.message)
+        assert words in r.message, r.message
+    r = cl.check.platform_jacobian((factor * As, factor * Bs), rrr, matrix="B")
+    assert r.status == "pass" and words in r.message
+
+
+def test_the_textbook_form_of_a_passes(rrr):
+    r = cl.check.platform_jacobian(textbook_rows(), rrr, matrix="A")
+    assert r.status == "pass", r.message
+    assert "every row is L2 times the library's" in r.message
+
+
+def test_factors_that_differ_between_a_and_b_fail(rrr):
+    A, B = jacobian_rows()
+    As, Bs = jacobian_rows(squared=True)
+    for pair, which in (((As, B), "B"), ((A, Bs), "B"), ((As, B), "A")):
+        r = cl.check.platform_jacobian(pair, rrr, matrix=which)
+        assert r.status == "fail", r.message
+        assert r.details["matched"] == "factors_differ"
+        assert "the same factor" in r.diagnosis and "row 0" in r.diagnosis
+    assert cl.check.platform_jacobian((A, B), rrr, matrix="B").message == "correct."
+
+
+@pytest.mark.parametrize("factor", [x, sp.sin(phi), phi**2, x**2 + y**2])
+def test_a_row_factor_that_vanishes_in_the_workspace_fails(rrr, factor):
+    A, B = jacobian_rows()
+    scaled = sp.Matrix.vstack(factor * A[0, :], A[1, :], A[2, :])
+    r = cl.check.platform_jacobian(scaled, rrr, matrix="A")
+    assert r.status == "fail", r.message
+    assert r.details["matched"] == "factor_vanishes"
+    assert "row 0" in r.diagnosis.lower() and "vanishes" in r.diagnosis
+
+
+def test_the_solution_checks_b_with_the_pair_so_that_factors_are_compared():
+    from pathlib import Path
+
+    import nbformat
+
+    from course_lib.grading.assignment import scan_checks
+    nb = nbformat.read(Path(__file__).resolve().parents[1] / "solutions" /
+                       "04_parallel_platforms.ipynb", as_version=4)
+    sites = {s["id"]: s for s in scan_checks(nb)}
+    assert sites["B"]["answer"] == "(A, B)" and sites["A"]["answer"] == "A"
