@@ -343,9 +343,11 @@ def _verdict(expected, actual, options, meta):
     except AnswerError as err:
         return _result(err.status, err.message, **meta)
     except Exception as err:  # noqa: BLE001 - a check never raises into a notebook
+        import traceback  # a fault of the check: the grader sends it to review (check_error)
         return _result("invalid", f"the check could not evaluate this answer ({type(err).__name__}"
                                   f": {err}). Please report this to your instructor.",
-                       details={"error": repr(err)}, **meta)
+                       details={"error": repr(err),
+                                "check_error": traceback.format_exc()[-4000:]}, **meta)
 
 
 def _compare(expected, actual, options, meta):

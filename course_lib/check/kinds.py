@@ -609,9 +609,17 @@ def verdict(kind, answer, spec, *, diagnose=True, **options):
     except AnswerError as err:
         return make_result(err.status, err.message, meta)
     except Exception as err:  # noqa: BLE001 - a check never raises into a notebook
+        # a fault of the check, not of the answer: the grader sends it to review
+        # (``check_error``), with the traceback
         return make_result("invalid", f"the check could not process this answer "
                                       f"({type(err).__name__}: {err}). Please tell your "
-                                      "instructor.", meta, details={"error": repr(err)})
+                                      "instructor.", meta,
+                           details={"error": repr(err), "check_error": _traceback()})
+
+
+def _traceback() -> str:
+    import traceback
+    return traceback.format_exc()[-4000:]
 
 
 # --- the public checks, generated from the table -------------------------------------------------
