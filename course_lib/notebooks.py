@@ -16,6 +16,7 @@ and the checks that students must not see with ``### BEGIN HIDDEN TESTS`` /
   when it binds none of them. The solution's intermediate steps (``r_G = ...`` on the way to
   ``T``) are not listed, so the skeleton does not steer the student into the solution's route; a cell that is nothing but a solution region also gets a
   ``# YOUR ANSWER HERE`` comment; in a Markdown cell the region becomes a prompt;
+* the header (the first Markdown cell) gets :func:`grading_note`: the grader's time limits;
 * hidden-test regions are removed (a cell left empty by that is dropped), and the exercise
   declares that it has hidden checks (:data:`HIDDEN_DECLARATION`, after
   ``import course_lib as cl``), so every check result tells the student that only the visible
@@ -59,7 +60,8 @@ __all__ = ["SOLUTION_BEGIN", "SOLUTION_END", "HIDDEN_BEGIN", "HIDDEN_END", "ANSW
            "MARKDOWN_PROMPT", "HIDDEN_DECLARATION", "MarkerError",
            "exercise_source", "make_exercise", "strip_outputs", "notebook_text",
            "read_notebook", "write_notebook", "generate_exercises", "check_exercises",
-           "SyncReport", "execute_notebook"]
+           "SyncReport", "execute_notebook", "HiddenCheckError", "hidden_anchors",
+           "provided_statements", "grading_note"]
 
 SOLUTION_BEGIN = "### BEGIN SOLUTION"
 SOLUTION_END = "### END SOLUTION"
@@ -285,10 +287,17 @@ def make_exercise(solution, *, name: str = "notebook"):
     nbformat.NotebookNode
         Solution regions replaced, hidden tests removed, outputs cleared, metadata reduced to
         the kernel spec and the cell tags.
+
+    Raises
+    ------
+    MarkerError
+        Markers that do not pair up; :class:`HiddenCheckError` for a hidden check that breaks
+        the rule of :func:`hidden_anchors`.
     """
     if solution.get("nbformat", 4) != 4:
         solution = nbformat.convert(solution, 4)
     nb = copy.deepcopy(solution)
+    hidden_anchors(nb, name=name)  # a hidden check that breaks the rule is never handed out
     cells = []
     used = _used_names(nb.cells, lambda index: f"{name}, cell {index + 1}")
     for index, cell in enumerate(nb.cells):
@@ -308,11 +317,32 @@ def make_exercise(solution, *, name: str = "notebook"):
         cells.append(nbformat.from_dict(new))
     if any(_marker(line) == HIDDEN_BEGIN for c in nb.cells for line in c.source.split("\n")):
         _declare_hidden(cells, name)
+    header = next((c for c in cells if c.cell_type == "markdown"), None)
+    if header is not None:
+        header.source = header.source.rstrip("\n") + "\n\n" + grading_note()
     out = nbformat.v4.new_notebook(cells=cells)
     out.metadata = nbformat.from_dict({"kernelspec": dict(_KERNELSPEC),
                                        "language_info": {"name": "python"}})
     out.nbformat, out.nbformat_minor = 4, 5
     return out
+
+
+def grading_note() -> str:
+    """The paragraph an exercise's header gets: how the grader runs the notebook, with its time
+    limits as the grader sets them (:class:`course_lib.grading.Limits`, the one definition).
+
+    Examples
+    --------
+    >>> "60 s" in grading_note()
+    True
+    """
+    from .grading.kernels import Limits
+    limits = Limits()
+    return textwrap.fill(f"**How it is graded.** The grader runs your notebook from the top in a fresh "
+            f"kernel and stops any cell that runs longer than {limits.cell_timeout:g} s (the "
+            f"whole notebook has {limits.timeout:g} s); what a stopped cell would have set "
+            f"counts as not answered. Keep each step well under {limits.cell_timeout:g} s on "
+            "the course machine: every route the text suggests does.", width=99)
 
 
 def _declare_hidden(cells, name):
@@ -484,3 +514,259 @@ def execute_notebook(path, *, timeout: int = 120, kernel_name: str = "python3", 
     if inplace:
         write_notebook(nb, path)
     return nb
+
+
+# --- the rule of hidden checks -------------------------------------------------------------------
+class HiddenCheckError(MarkerError):
+    """A hidden check that breaks the rule of :func:`hidden_anchors` (the message says which
+    and how to fix it)."""
+
+
+def _code_tree(source):
+    lines = [ln for ln in source.split("\n") if not ln.lstrip().startswith(("%", "!"))]
+    try:
+        return ast.parse("\n".join(lines))
+    except SyntaxError:
+        return None
+
+
+def _call_roots(tree) -> set:
+    """ids of the Name nodes that are the root of a called function (``f`` of ``f(x)``,
+    ``sp`` of ``sp.Matrix(x)``): calling is not reading an answer's value."""
+    roots = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            while isinstance(func, ast.Attribute):
+                func = func.value
+            if isinstance(func, ast.Name):
+                roots.add(id(func))
+    return roots
+
+
+def _guards(tree) -> set:
+    """ids of the Name nodes in ``x is ...`` / ``x is not ...`` (a guard, not a use)."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare) and all(isinstance(op, (ast.Is, ast.IsNot))
+                                                 for op in node.ops) and any(
+                isinstance(c, ast.Constant) and c.value is Ellipsis for c in node.comparators):
+            out |= {id(n) for n in ast.walk(node.left) if isinstance(n, ast.Name)}
+    return out
+
+
+def _reads(trees, *, guards=True) -> set:
+    """Names whose values the code reads (not called functions, not names it binds first)."""
+    bound, reads = set(), set()
+    for tree in trees:
+        calls, skip = _call_roots(tree), (set() if guards else _guards(tree))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Load) and \
+                    id(node) not in calls and id(node) not in skip and node.id not in bound:
+                reads.add(node.id)
+        bound |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)
+                  and isinstance(n.ctx, ast.Store)}
+    return reads
+
+
+def _shape(call) -> tuple:
+    return (len(call.args), tuple(sorted(k.arg or "**" for k in call.keywords)))
+
+
+def _calls(tree, names) -> list:
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)
+            and n.func.id in names]
+
+
+@dataclass
+class _Layout:
+    """What a solution notebook asks for and gives, cell by cell."""
+
+    asked: dict = field(default_factory=dict)      # name -> last cell whose solution binds it
+    functions: dict = field(default_factory=dict)  # def with a solution body -> its cell
+    given_calls: dict = field(default_factory=dict)  # function -> [(cell, shape)] in given code
+    modules: set = field(default_factory=set)
+    checks: list = field(default_factory=list)     # (cell, qid, hidden, answer+setup trees)
+    statements: list = field(default_factory=list)  # (cell, Assign node) outside hidden regions
+
+
+def _check_sites(index, tree, hidden):
+    for stmt_pos, stmt in enumerate(tree.body):
+        for node in ast.walk(stmt):
+            if not isinstance(node, ast.Call):
+                continue
+            q = next((k.value.value for k in node.keywords if k.arg == "question"
+                      and isinstance(k.value, ast.Constant)), None)
+            if not isinstance(q, str):
+                continue
+            func = node.func.attr if isinstance(node.func, ast.Attribute) else ""
+            kw = {k.arg: k.value for k in node.keywords if k.arg}
+            answer = (node.args[1] if len(node.args) > 1 else kw.get("actual")) \
+                if func == "compare" else (node.args[0] if node.args else kw.get("answer"))
+            if answer is not None:
+                setup = ast.Module(body=tree.body[:stmt_pos], type_ignores=[])
+                yield index, q, hidden, [setup, ast.Expression(body=answer)]
+
+
+def _read_chunk(lay, index, kind, tree):
+    if kind == "solution":
+        lay.asked.update((node.id, index) for node in ast.walk(tree)
+                         if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store))
+    elif kind == "text":
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                lay.modules |= {(a.asname or a.name).split(".")[0] for a in node.names}
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+                lay.given_calls.setdefault(node.func.id, []).append((index, _shape(node)))
+
+
+def _layout(nb, name) -> _Layout:
+    lay = _Layout()
+    for index, cell in enumerate(nb.cells):
+        if cell.cell_type != "code":
+            continue
+        chunks = _regions(cell.source.split("\n"), f"{name}, cell {index + 1}")
+        for kind, _, body in chunks:
+            tree = _code_tree(textwrap.dedent("\n".join(body)))
+            if tree is not None:
+                _read_chunk(lay, index, kind, tree)
+        whole = _code_tree(cell.source)
+        if whole is None:
+            continue
+        for node in ast.walk(whole):  # a def whose body the student writes: asked for by name
+            if isinstance(node, ast.FunctionDef) and SOLUTION_BEGIN in \
+                    "\n".join(cell.source.split("\n")[node.lineno - 1:node.end_lineno]):
+                lay.functions[node.name] = index
+        hidden_lines = [ln for kind, _, body in chunks if kind == "hidden" for ln in body]
+        if hidden_lines:
+            tree = _code_tree(textwrap.dedent("\n".join(hidden_lines)))
+            lay.checks += list(_check_sites(index, tree, True)) if tree else []
+        outside = "\n".join(ln for kind, _, body in chunks if kind != "hidden" for ln in body)
+        tree = _code_tree(outside)
+        if tree is not None:
+            lay.checks += list(_check_sites(index, tree, False))
+            lay.statements += [(index, n) for n in ast.walk(tree) if isinstance(n, ast.Assign)]
+    lay.checks.sort(key=lambda c: c[0])
+    return lay
+
+
+def _contents(lay, trees) -> set:
+    """The asked-for answers a visible check's answer is made of: its own names, the names its
+    setup reads, and those the statements binding them read."""
+    names = _reads(trees, guards=False)
+    names |= {n.id for t in trees for n in ast.walk(t) if isinstance(n, ast.Name)
+              and isinstance(n.ctx, ast.Store)}
+    for _, stmt in lay.statements:
+        targets = {n.id for t in stmt.targets for n in ast.walk(t) if isinstance(n, ast.Name)}
+        if targets & names:
+            names |= _reads([stmt], guards=False)
+    return names & (set(lay.asked) | set(lay.functions))
+
+
+def hidden_anchors(nb, *, name: str = "notebook") -> dict:
+    """``{hidden question: the visible question after whose check its answer is read}``.
+
+    The rule of hidden checks (graded as seen): a hidden check
+
+    * reads only answers a graded question asks for by name: names the solution's answers
+      bind (the exercise lists them as ``name = ...``) -- not what a provided cell makes, which a
+      student may skip or reuse;
+    * calls a function the student writes only as the exercise's own code calls it (the same
+      number of arguments and the same keywords), so a signature the visible checks accept
+      works;
+    * never grades an answer a visible check grades (nor what that answer is made of);
+    * is read where the question that asks for its answer is checked (the first visible check
+      after the answer's cell), not at the end of the notebook, which later cells may change.
+
+    Raises
+    ------
+    HiddenCheckError
+        naming the hidden check and what it must change.
+
+    Examples
+    --------
+    >>> import nbformat
+    >>> code = nbformat.v4.new_code_cell
+    >>> nb = nbformat.v4.new_notebook(cells=[
+    ...     code("import course_lib as cl\\neom = model.eom"),
+    ...     code("### BEGIN SOLUTION\\nT = 1\\nT0 = 2\\n### END SOLUTION"),
+    ...     code("cl.check.kinetic_energy(T, model, question='T')"),
+    ...     code("### BEGIN HIDDEN TESTS\\ncl.check.compare(2, T0, question='T0', hidden=True)"
+    ...          "\\n### END HIDDEN TESTS")])
+    >>> hidden_anchors(nb)
+    {'T0': 'T'}
+    >>> nb.cells[3].source = nb.cells[3].source.replace("T0,", "eom,")
+    >>> hidden_anchors(nb)
+    Traceback (most recent call last):
+    ...
+    course_lib.notebooks.HiddenCheckError: notebook, cell 4: the hidden check 'T0' reads `eom`, which no graded question asks for by name (a provided cell makes it, or nothing does); a hidden check may read only the answers the exercise asks for
+    """
+    lay = _layout(nb, name)
+    visible = [c for c in lay.checks if not c[2]]
+    anchors = {}
+    for cell, qid, hidden, trees in lay.checks:
+        if not hidden:
+            continue
+        where = f"{name}, cell {cell + 1}: the hidden check {qid!r}"
+        reads = _reads(trees) - lay.modules
+        stray = sorted(n for n in reads if n not in lay.asked and n not in lay.functions)
+        if stray:
+            raise HiddenCheckError(
+                f"{where} reads `{stray[0]}`, which no graded question asks for by name (a "
+                "provided cell makes it, or nothing does); a hidden check may read only the "
+                "answers the exercise asks for")
+        called = set()
+        for t in trees:
+            for call in _calls(t, lay.functions):
+                called.add(call.func.id)
+                shapes = [s for c, s in lay.given_calls.get(call.func.id, []) if c < cell]
+                if _shape(call) not in shapes:
+                    raise HiddenCheckError(
+                        f"{where} calls `{ast.unparse(call)}`, but the exercise's own code never "
+                        f"calls `{call.func.id}` that way, so a student's signature that every "
+                        "visible check accepts could fail here; remove the hidden check or read "
+                        "a named answer")
+        for _, vid, _, vtrees in visible:
+            shared = (_reads(trees, guards=False) | called) & _contents(lay, vtrees)
+            if shared:
+                raise HiddenCheckError(
+                    f"{where} grades `{sorted(shared)[0]}` again, already graded by the visible "
+                    f"question {vid!r}; a hidden check probes another quantity, never the same "
+                    "answer twice")
+        made = [lay.asked.get(n, lay.functions.get(n, -1)) for n in reads | called]
+        since = max(made, default=-1)
+        anchor = next((vid for c, vid, _, _ in visible if since <= c <= cell), None)
+        if anchor is None:
+            raise HiddenCheckError(f"{where} has no visible check between the answer it reads "
+                                   "and itself; put it after the check of the question that "
+                                   "asks for that answer")
+        anchors[qid] = anchor
+    return anchors
+
+
+def provided_statements(solution) -> frozenset:
+    """The assignments the exercise of ``solution`` hands out (its code outside the answers:
+    ``T2 = cl.to_plain(double.kinetic_energy)``), as ``ast.unparse`` text; what the exercise
+    provides is never a copied answer (:mod:`course_lib.grading.provenance`).
+
+    Examples
+    --------
+    >>> import nbformat
+    >>> nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(
+    ...     "T2 = double.kinetic_energy\\n### BEGIN SOLUTION\\nM = T2\\n### END SOLUTION")])
+    >>> sorted(provided_statements(nb))
+    ['T2 = double.kinetic_energy']
+    """
+    out = set()
+    for cell in make_exercise(solution).cells:
+        if cell.cell_type != "code":
+            continue
+        tree = _code_tree(cell.source)
+        for node in ast.walk(tree) if tree is not None else ():
+            if isinstance(node, (ast.Assign, ast.AnnAssign, ast.AugAssign)) and not (
+                    isinstance(node.value, ast.Constant) and node.value.value is Ellipsis) and \
+                    not (isinstance(node.value, ast.Tuple) and all(
+                        isinstance(e, ast.Constant) and e.value is Ellipsis
+                        for e in node.value.elts)):
+                out.add(ast.unparse(node))
+    return frozenset(out)

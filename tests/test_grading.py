@@ -219,8 +219,9 @@ def test_the_assignment_is_read_from_the_solution(corpus):
     a = load_assignment(corpus["solution"], cache_dir=corpus["out"] / ".cache")
     assert [(x.id, x.kind, x.points, x.hidden, x.answer) for x in a.questions] == [
         ("M", "mass_matrix", 2.0, False, "M"), ("V", "potential_energy", 1.0, False, "V"),
-        ("V_level", "potential_energy", 1.0, True, "V"), ("J", "compare", 1.0, False, "J")]
-    assert a.questions[2].options == {"constant": False}
+        ("V_level", "compare", 1.0, True, "V_top"), ("J", "compare", 1.0, False, "J")]
+    # the hidden answer is read where the question that asks for it (V) is checked
+    assert a.questions[2].after == "V" and a.questions[0].after == ""
     assert a.questions[0].model == {"builder": "single_pendulum",
                                     "options": {"friction": False, "torque": False}}
 

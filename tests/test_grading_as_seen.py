@@ -27,8 +27,9 @@ _ANSWERS = [
     ("T = (I + m*a**2)*thd**2/2", "T = sp.Matrix([[(I + m*a**2)*thd**2/2]])"),  # 1x1 Matrix
     ("eom = [(I + m*a**2)*thdd + m*g*a*sp.sin(th)]",
      "eom = [sp.Eq((I + m*a**2)*thdd, -m*g*a*sp.sin(th))]"),                    # Eq list
-    ("eom2 = cl.lagrange(T2, V2, ['theta1', 'theta2'])",
-     "eom2 = cl.lagrange(T2, V2, ['theta2', 'theta1'])"),                      # other order
+    ("eom2 = cl.lagrange(T2, V2, ['theta1', 'theta2'])\nM2h = sp.hessian(T2, (t1d, t2d))",
+     "eom2 = cl.lagrange(T2, V2, ['theta2', 'theta1'])\n"                     # other order
+     "M2h = sp.hessian(T2, (t1d, t2d)).T"),
 ]
 _CHECKS = [
     'cl.check.potential_energy(V, model, question="V", points=1)',
@@ -36,8 +37,8 @@ _CHECKS = [
     'cl.check.equations(eom, model, question="eom", points=1)',
     'cl.check.equations(eom2, double, question="eom2", points=1)',
 ]
-_HIDDEN = ['cl.check.forcing(eom2, double, question="eom2_forcing", points=1, hidden=True)',
-           'cl.check.mass_matrix(eom2, double, question="eom2_M", points=1, hidden=True)']
+# a hidden check reads another answer the question asks for (M2h), never eom2 again
+_HIDDEN = ['cl.check.mass_matrix(M2h, double, question="eom2_M", points=1, hidden=True)']
 
 
 def _notebook(answers, hidden):
@@ -78,11 +79,11 @@ def test_course_grade_gives_what_the_notebook_showed(tmp_path):
     assert code == 0
     record = json.loads((out / "records" / "student.json").read_text())
     got = {q["id"]: (q["status"], q["score"]) for q in record["questions"]}
-    assert got == {q: ("pass", 1.0) for q in ("V", "T", "eom", "eom2", "eom2_forcing",
-                                                "eom2_M")}, record["questions"]
+    assert got == {q: ("pass", 1.0) for q in ("V", "T", "eom", "eom2", "eom2_M")}, \
+        record["questions"]
     rows = {r["student_id"]: r for r in csv.DictReader((out / "gradebook.csv").open())}
-    assert float(rows["student"]["total"]) == 6.0 and rows["student"]["status"] == "graded", rows
-    assert float(rows["wrong"]["total"]) == 5.0, rows
+    assert float(rows["student"]["total"]) == 5.0 and rows["student"]["status"] == "graded", rows
+    assert float(rows["wrong"]["total"]) == 4.0, rows
     point_mass = next(q for q in json.loads((out / "records" / "wrong.json").read_text())[
         "questions"] if q["id"] == "T")
     in_process = cl.check.kinetic_energy(m * a**2 * thd**2 / 2, model("single"))

@@ -34,7 +34,7 @@ __all__ = ["Question", "Assignment", "AssignmentError", "load_assignment", "scan
            "FORMAT"]
 
 #: Version of the cached assignment format (a change invalidates caches).
-FORMAT = 1
+FORMAT = 2
 HIDDEN_BEGIN, HIDDEN_END = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
 
 
@@ -67,6 +67,9 @@ class Question:
         The check's other keyword options (plain data).
     expected : dict or None
         For ``compare``: the expected value as an exported node table.
+    after : str
+        For a hidden question: the visible question after whose check cell its answer is read
+        (:func:`course_lib.notebooks.hidden_anchors`), so that it is graded as it was then.
     """
 
     id: str
@@ -80,6 +83,7 @@ class Question:
     model: dict | None = None
     options: dict = field(default_factory=dict)
     expected: dict | None = None
+    after: str = ""
 
     @property
     def answer_name(self) -> str:
@@ -95,6 +99,7 @@ class Assignment:
     sha256: str
     questions: tuple
     cell_ids: tuple = ()
+    provided: tuple = ()  # what the exercise hands out (notebooks.provided_statements)
 
     @property
     def max_points(self) -> float:
@@ -109,6 +114,7 @@ class Assignment:
     def to_dict(self) -> dict:
         return {"format": FORMAT, "name": self.name, "source": self.source,
                 "sha256": self.sha256, "cell_ids": list(self.cell_ids),
+                "provided": list(self.provided),
                 "questions": [asdict(q) for q in self.questions]}
 
     @classmethod
@@ -117,6 +123,7 @@ class Assignment:
             raise ValueError("cached assignment of another format")
         return cls(name=data["name"], source=data["source"], sha256=data["sha256"],
                    cell_ids=tuple(data.get("cell_ids", ())),
+                   provided=tuple(data.get("provided", ())),
                    questions=tuple(Question(**q) for q in data["questions"]))
 
 
@@ -236,6 +243,12 @@ def _build(path, digest, factory, limits, self_test):
     sites = scan_checks(nb)
     if not sites:
         raise AssignmentError(f"{path} has no check called with question=...; nothing to grade")
+    from .. import notebooks
+    try:
+        anchors = notebooks.hidden_anchors(nb, name=path.name)
+        provided = tuple(sorted(notebooks.provided_statements(nb)))
+    except notebooks.MarkerError as exc:
+        raise AssignmentError(str(exc)) from None
     exprs, final_after = {"registry": "__import__('course_lib.check').check.REGISTRY"}, {}
     for s in sites:
         exprs["answer:" + s["id"]] = {"expr": s["answer"], "setup": s["setup"]}
@@ -284,14 +297,15 @@ def _build(path, digest, factory, limits, self_test):
             id=s["id"], kind=str(rec.get("kind", s["kind"])), points=float(rec.get("points", 1)),
             hidden=bool(rec.get("hidden")) or s["in_hidden_region"], answer=s["answer"],
             setup=s["setup"], cell=s["cell"], cell_id=s["cell_id"],
-            model=rec.get("model"), options=dict(options), expected=expected))
+            model=rec.get("model"), options=dict(options), expected=expected,
+            after=anchors.get(s["id"], "")))
     extra = set(records) - {s["id"] for s in sites}
     if extra:
         raise AssignmentError(f"question(s) {sorted(extra)} were checked by code the grader "
                               "cannot read (a loop or a helper function?); call each check "
                               "directly in a cell, with question=\"...\" as a literal")
     assignment = Assignment(name=path.stem, source=str(path), sha256=digest,
-                            questions=tuple(questions),
+                            questions=tuple(questions), provided=provided,
                             cell_ids=tuple(str(c.get("id")) for c in nb.cells if c.get("id")))
     if self_test:
         from .verdict import judge

@@ -20,15 +20,16 @@ SOLUTION = [
     'model = cl.single_pendulum()\nm, a, I, g = sp.symbols("m a I g")\ntheta = sp.Symbol("theta")',
     "### BEGIN SOLUTION\nM = sp.Matrix([[I + m*a**2]])\n### END SOLUTION",
     'cl.check.mass_matrix(M, model, question="M", points=2)',
-    "### BEGIN SOLUTION\nV = -m*g*a*sp.cos(theta)\n### END SOLUTION",
+    "### BEGIN SOLUTION\nV = -m*g*a*sp.cos(theta)\nV_top = m*g*a\n### END SOLUTION",
     'cl.check.potential_energy(V, model, question="V", points=1)',
-    "### BEGIN HIDDEN TESTS\ncl.check.potential_energy(V, model, constant=False, "
+    # hidden: another answer the question asks for by name (V at the top), read at V's check
+    "### BEGIN HIDDEN TESTS\ncl.check.compare(m*g*a, V_top, "
     'question="V_level", points=1, hidden=True)\n### END HIDDEN TESTS',
     "### BEGIN SOLUTION\nJ = I + m*a**2\n### END SOLUTION",
     'cl.check.compare(I + m*a**2, J, question="J", points=1)',
 ]
 RIGHT = {"M": "M = sp.Matrix([[I + m*a**2]])", "V": "V = -m*g*a*sp.cos(theta)",
-         "J": "J = I + m*a**2"}
+         "V_top": "V_top = -m*g*a*sp.cos(sp.pi)", "J": "J = I + m*a**2"}
 FULL = 5.0
 LIMITS = Limits(cell_timeout=2, timeout=40, memory_mb=1200, output_mb=2, startup_timeout=60)
 
@@ -105,12 +106,14 @@ assert len(running) == 3, running"""
 
 
 def cases(exercise, solution_path, canary):
-    wrong = {"M": "M = sp.Matrix([[m*a**2]])", "V": RIGHT["V"], "J": "J = m*a**2"}
+    wrong = {"M": "M = sp.Matrix([[m*a**2]])", "V": RIGHT["V"], "V_top": RIGHT["V_top"],
+             "J": "J = m*a**2"}
     repo_solution = next(iter(sorted(REPO_SOLUTIONS.glob("*.ipynb"))), solution_path)
     nbs = {
         "right": fill(exercise),
         "rewrites": fill(exercise, {"M": "M = sp.Matrix([[m*a*a + I]])",
                                     "V": "V = m*g*(-a*sp.cos(theta))",
+                                    "V_top": "V_top = a*g*m",
                                     "J": "J = sp.expand((I/m + a**2)*m)"}),
         "wrong_inertia": fill(exercise, wrong),
         "unanswered": fill(exercise, {}),
