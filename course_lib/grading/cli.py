@@ -22,6 +22,8 @@ __all__ = ["add_arguments", "run"]
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``course grade`` to ``parser``."""
+    from .kernels import Limits
+    d = Limits()  # the one definition of the defaults (the exercises' headers state them too)
     parser.add_argument("submissions", nargs="?",
                         help="folder of submissions: one notebook per student (student id = "
                              "file name), or one folder per student")
@@ -33,12 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="submissions graded at once (default: the number of CPUs)")
     parser.add_argument("--regrade", action="store_true",
                         help="grade again submissions that are already graded")
-    parser.add_argument("--cell-timeout", type=float, default=60.0, metavar="S",
-                        help="wall-time limit of one cell, s (default 60)")
-    parser.add_argument("--timeout", type=float, default=300.0, metavar="S",
-                        help="wall-time limit of one notebook, s (default 300)")
-    parser.add_argument("--memory", type=int, default=2048, metavar="MB",
-                        help="memory limit of a kernel, MB (default 2048)")
+    parser.add_argument("--cell-timeout", type=float, default=d.cell_timeout, metavar="S",
+                        help=f"wall-time limit of one cell, s (default {d.cell_timeout:g}; "
+                             "the exercises' headers state it)")
+    parser.add_argument("--timeout", type=float, default=d.timeout, metavar="S",
+                        help=f"wall-time limit of one notebook, s (default {d.timeout:g})")
+    parser.add_argument("--memory", type=int, default=d.memory_mb, metavar="MB",
+                        help=f"memory limit of a kernel, MB (default {d.memory_mb})")
     parser.add_argument("--dask", metavar="ADDRESS", default=None,
                         help="grade on this running Dask scheduler (e.g. tcp://host:8786)")
     parser.add_argument("--sandbox", choices=("auto", "bwrap", "none"), default="auto",

@@ -55,6 +55,8 @@ class CellRun:
     status: str
     seconds: float = 0.0
     error: str = ""
+    label: str = ""
+    deliberate: bool = False  # tagged ``raises-exception``: the exercise means it to fail
 
 
 @dataclass
@@ -85,6 +87,14 @@ class Execution:
     sandbox: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
     output_bytes: int = 0
+    binders: dict = field(default_factory=dict)  # export key -> cells that bind its name
+    labels: dict = field(default_factory=dict)   # cell index -> how the student finds it
+
+    def label(self, index) -> str:
+        return self.labels.get(index) or f"cell {index + 1}"
+
+    def run_of(self, index):
+        return next((c for c in self.cells if c.index == index), None)
 
     def problem(self, code: str, message: str):
         if not any(c == code for c, _ in self.problems):
@@ -103,6 +113,86 @@ class ExportPlan:
     exprs: dict
     final_after: dict = field(default_factory=dict)
     checkpoint_after: dict = field(default_factory=dict)
+    binders: dict = field(default_factory=dict)
+    read_as: dict = field(default_factory=dict)
+
+
+def _plain_reference(node) -> bool:
+    """A name, or attributes and constant subscripts of one (``T``, ``sol.T``, ``res[0]``):
+    safe to read again, nothing is called."""
+    while isinstance(node, (ast.Attribute, ast.Subscript)):
+        if isinstance(node, ast.Subscript) and not isinstance(node.slice, ast.Constant):
+            return False
+        node = node.value
+    return isinstance(node, ast.Name)
+
+
+def _checked_as(sources, answers) -> dict:
+    """``{question: expression}`` where the notebook's own check of a visible question judges
+    another expression than the exercise's (a renamed variable, ``check(T_mine, ...,
+    question="T")``): the grader then reads what the student's check judged."""
+    out = {}
+    for source in sources:
+        try:
+            tree = ast.parse(_python(source))
+        except (SyntaxError, ValueError):
+            continue
+        for node in ast.walk(tree):
+            if not isinstance(node, ast.Call):
+                continue
+            qid = next((k.value.value for k in node.keywords if k.arg == "question"
+                        and isinstance(k.value, ast.Constant)), None)
+            if qid not in answers:
+                continue
+            kw = {k.arg: k.value for k in node.keywords if k.arg}
+            compare = isinstance(node.func, ast.Attribute) and node.func.attr == "compare"
+            arg = (node.args[1] if len(node.args) > 1 else kw.get("actual")) if compare \
+                else (node.args[0] if node.args else kw.get("answer"))
+            if arg is not None and _plain_reference(arg) and ast.unparse(arg) != answers[qid]:
+                out[qid] = ast.unparse(arg)
+    return out
+
+
+#: Export key of what the student's own check of a question showed in the graded run.
+SEEN = "seen:"
+
+
+def seen_expr(qid: str) -> str:
+    """The expression that reads, in a kernel, the status its last check of ``qid`` gave."""
+    return (f"next((r.get('status') for r in __import__('course_lib.check').check.REGISTRY "
+            f"if isinstance(r, dict) and r.get('question') == {qid!r}), None)")
+
+
+def cell_label(nb, index: int) -> str:
+    """How a student finds code cell ``index`` of ``nb`` (the grader's copy from
+    :func:`~.submission.read_notebook`, or a notebook as saved): its place among all cells,
+    Markdown included, as JupyterLab lists them, and its first line.
+
+    Examples
+    --------
+    >>> import nbformat
+    >>> nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("\\nT = 1\\nV = 2")])
+    >>> nb.metadata["course_lib_cells"] = [{"number": 7}]
+    >>> cell_label(nb, 0)
+    'cell 7 (`T = 1`)'
+    """
+    infos = nb.metadata.get("course_lib_cells")
+    number = index + 1
+    if isinstance(infos, list) and len(infos) == len(nb.cells) and isinstance(infos[index], dict):
+        number = infos[index].get("number", number)
+    lines = [ln.strip() for ln in nb.cells[index].source.split("\n")
+             if ln.strip() and not ln.strip().startswith("###")]
+    first = lines[0] if lines else ""
+    if len(first) > 60:
+        first = first[:57] + "..."
+    return f"cell {number} (`{first}`)" if first else f"cell {number}"
+
+
+def cell_tags(nb, index: int) -> list:
+    infos = nb.metadata.get("course_lib_cells")
+    if isinstance(infos, list) and len(infos) == len(nb.cells) and isinstance(infos[index], dict):
+        return list(infos[index].get("tags") or [])
+    return list(nb.cells[index].get("metadata", {}).get("tags", []))
 
 
 def _python(source: str) -> str:
@@ -121,28 +211,42 @@ def _root_name(expr: str) -> str:
 def plan_exports(sources, questions) -> ExportPlan:
     """The export plan for a notebook's code cell sources and the assignment's questions.
 
-    ``questions``: objects with ``id`` and ``answer`` (the answer expression).
+    ``questions``: objects with ``id`` and ``answer`` (the answer expression), optionally
+    ``setup``, ``hidden`` and ``after`` (a hidden answer is read after the check cell of that
+    question). At each check cell the plan also reads ``seen:<id>``, the status the notebook's
+    own check gave there (informative: the grade is the grader's verdict); ``binders`` lists
+    the cells that set each answer's name.
 
     Examples
     --------
     >>> from types import SimpleNamespace as Q
     >>> plan = plan_exports(["M = 1", "%time x = 2", "check(M, question='q1')"],
     ...                     [Q(id="q1", answer="M")])
-    >>> plan.checkpoint_after, plan.final_after
-    ({0: ['M']}, {2: ['M']})
+    >>> plan.checkpoint_after, plan.final_after, plan.binders
+    ({0: ['M']}, {2: ['M', 'seen:q1']}, {'M': [0]})
     """
     exprs = {}
     key_of = {}
     for q in questions:
-        key_of[q.id] = q.answer
+        key_of.setdefault(q.id, set()).add(q.answer)
         setup = getattr(q, "setup", "")
         exprs[q.answer] = {"expr": q.answer, "setup": setup} if setup else q.answer
+    for q in questions:  # a hidden answer is read where the question that asks for it is checked
+        after = getattr(q, "after", "")
+        if getattr(q, "hidden", False) and after in key_of:
+            key_of[after].add(q.answer)
+    read_as = _checked_as(sources, {q.id: q.answer for q in questions
+                                    if not getattr(q, "hidden", False)})
+    for qid, text in read_as.items():
+        key_of[qid].add(text)
+        exprs.setdefault(text, text)
     roots = {}
     for key in exprs:
         roots.setdefault(_root_name(key), []).append(key)
-    plan = ExportPlan(exprs=exprs)
+    seen_of = {q.id: SEEN + q.id for q in questions if not getattr(q, "hidden", False)}
+    plan = ExportPlan(exprs=exprs, read_as=read_as)
     for index, source in enumerate(sources):
-        checked, bound = set(), set()
+        checked, bound, seen = set(), set(), set()
         code = _python(source)
         try:
             tree = ast.parse(code)
@@ -154,7 +258,8 @@ def plan_exports(sources, questions) -> ExportPlan:
                     for kw in node.keywords:
                         if (kw.arg == "question" and isinstance(kw.value, ast.Constant)
                                 and kw.value.value in key_of):
-                            checked.add(key_of[kw.value.value])
+                            checked |= key_of[kw.value.value]
+                            seen.add(kw.value.value)
                 elif isinstance(node, ast.Name) and isinstance(node.ctx, (ast.Store, ast.Del)):
                     bound.add(node.id)
                 elif isinstance(node, (ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef)):
@@ -169,12 +274,18 @@ def plan_exports(sources, questions) -> ExportPlan:
         else:  # not Python even after IPython's transforms: go by the words in it
             words = set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", source))
             bound.update(words & set(roots))
-            for qid, key in key_of.items():
+            for qid, keys_q in key_of.items():
                 if re.search(r"question\s*=\s*['\"]" + re.escape(qid) + r"['\"]", source):
-                    checked.add(key)
+                    checked |= keys_q
+                    seen.add(qid)
         keys = {k for name in bound & set(roots) for k in roots[name]}
-        if checked:
-            plan.final_after[index] = sorted(checked)
+        for k in keys:
+            plan.binders.setdefault(k, []).append(index)
+        seen_keys = {seen_of[qid] for qid in seen if qid in seen_of}
+        for key in seen_keys:
+            plan.exprs[key] = seen_expr(key[len(SEEN):])
+        if checked or seen_keys:
+            plan.final_after[index] = sorted(checked | seen_keys)
         if keys - checked:
             plan.checkpoint_after[index] = sorted(keys - checked)
     return plan
@@ -312,6 +423,9 @@ async def _run(nb, plan: ExportPlan, factory: KernelFactory, limits: Limits, wor
                            store_widget_state=False,
                            skip_cells_with_tag="course-grader-never-skips")
     code_cells = [(i, c) for i, c in enumerate(nb.cells) if c.cell_type == "code"]
+    execution.labels = {i: cell_label(nb, i) for i, _ in code_cells}
+    execution.binders = {k: list(v) for k, v in plan.binders.items()}
+    label = execution.label
     try:
         try:
             if not km.has_kernel:
@@ -324,7 +438,7 @@ async def _run(nb, plan: ExportPlan, factory: KernelFactory, limits: Limits, wor
             except OSError:
                 pass
             execution.problem("kernel-start", f"the kernel did not start: {exc} {log}".strip())
-            execution.cells = [CellRun(i, "not-run") for i, _ in code_cells]
+            execution.cells = [CellRun(i, "not-run", label=label(i)) for i, _ in code_cells]
             return execution
         execution.sandbox = factory.record(limits)
         t1 = time.monotonic()
@@ -336,13 +450,16 @@ async def _run(nb, plan: ExportPlan, factory: KernelFactory, limits: Limits, wor
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 execution.problem("notebook-timeout", f"the notebook ran out of its "
-                                  f"{limits.timeout:g} s; cells from {index + 1} on were not run")
-                execution.cells += [CellRun(i, "not-run") for i, _ in code_cells[pos:]]
+                                  f"{limits.timeout:g} s; cells from {label(index)} on were "
+                                  "not run")
+                execution.cells += [CellRun(i, "not-run", label=label(i))
+                                    for i, _ in code_cells[pos:]]
                 break
             client.timeout = max(1, int(min(limits.cell_timeout, remaining) + 0.999))
             client.last_reply = None
             start = time.monotonic()
-            run = CellRun(index, "ok")
+            run = CellRun(index, "ok", label=label(index),
+                          deliberate="raises-exception" in cell_tags(nb, index))
             try:
                 await client.async_execute_cell(cell, index, execution_count=pos + 1)
             except DeadKernelError:
@@ -356,24 +473,28 @@ async def _run(nb, plan: ExportPlan, factory: KernelFactory, limits: Limits, wor
                 run.status = "timeout" if ename == _TIMEOUT_ENAME else "error"
                 run.error = f"{ename}: {content.get('evalue', '')}"[:300]
                 if ename == "MemoryError":
-                    execution.problem("memory-limit", f"cell {index + 1} ran out of memory "
+                    execution.problem("memory-limit", f"{label(index)} ran out of memory "
                                       f"(limit {limits.memory_mb} MB)")
             execution.cells.append(run)
             if run.status == "timeout":
-                execution.problem("cell-timeout", f"cell {index + 1} ran longer than "
-                                  f"{client.timeout} s and was interrupted")
+                run.error = f"timed out after {client.timeout} s (the grader's limit per cell)"
+                execution.problem("cell-timeout", f"{label(index)} timed out after "
+                                  f"{client.timeout} s (the grader's limit per cell) and was "
+                                  "interrupted")
                 if not await _responsive(kc):
                     execution.problem("kernel-hung", f"the kernel did not recover from the "
-                                      f"interrupt of cell {index + 1}; later cells were not run")
-                    execution.cells += [CellRun(i, "not-run") for i, _ in code_cells[pos + 1:]]
+                                      f"interrupt of {label(index)}; later cells were not run")
+                    execution.cells += [CellRun(i, "not-run", label=label(i))
+                                        for i, _ in code_cells[pos + 1:]]
                     alive = False
                     break
             if run.status == "died" or not await km.is_alive():
                 run.status = "died"
-                execution.problem("kernel-died", f"the kernel died in cell {index + 1} (os._exit, "
+                execution.problem("kernel-died", f"the kernel died in {label(index)} (os._exit, "
                                   f"a crash, or the {limits.memory_mb} MB memory limit); "
                                   "later cells were not run")
-                execution.cells += [CellRun(i, "not-run") for i, _ in code_cells[pos + 1:]]
+                execution.cells += [CellRun(i, "not-run", label=label(i))
+                                    for i, _ in code_cells[pos + 1:]]
                 alive = False
                 break
             for keys, where in ((plan.final_after.get(index), "check cell"),
@@ -386,14 +507,16 @@ async def _run(nb, plan: ExportPlan, factory: KernelFactory, limits: Limits, wor
                 except Exception as exc:  # noqa: BLE001 - the kernel is untrusted
                     if not await _responsive(kc):
                         alive = False
-                        execution.problem("export-failed", f"reading answers after cell "
-                                          f"{index + 1} failed and the kernel hung: {exc}")
+                        execution.problem("export-failed", f"reading answers after "
+                                          f"{label(index)} failed and the kernel hung: {exc}")
                         break
             if not alive:
-                execution.cells += [CellRun(i, "not-run") for i, _ in code_cells[pos + 1:]]
+                execution.cells += [CellRun(i, "not-run", label=label(i))
+                                    for i, _ in code_cells[pos + 1:]]
                 break
             if _all_final(plan, execution, index):
-                execution.cells += [CellRun(i, "skipped") for i, _ in code_cells[pos + 1:]]
+                execution.cells += [CellRun(i, "skipped", label=label(i))
+                                    for i, _ in code_cells[pos + 1:]]
                 break
         t2 = time.monotonic()
         execution.timings["execute"] = round(t2 - t1, 3)

@@ -16,6 +16,11 @@ handing in the library's answer instead of one's own:
             grader's modules or the namespace by name, or runs code built at run time): how a
             notebook rewrites its own export with the library's value.
 
+What the exercise itself hands out is never a copy: a statement the exercise provides (its
+code outside the answers, :func:`course_lib.notebooks.provided_statements`, e.g. stage 00's
+``T2 = cl.to_plain(double.kinetic_energy)``) binds nothing "from the library", so an answer
+derived from it (the Hessian of that ``T2``) is the student's own work.
+
 Only a passing answer is flagged (a copy that is wrong costs its points anyway). The flag sets
 the record's status to ``needs review`` with reason ``copied-answer`` and keeps the points,
 unless the instructor asks for ``copied="zero"``. An honest answer is never flagged for being
@@ -88,8 +93,9 @@ class _Reader:
     """Walks a notebook's cells in order, keeping which names hold models and which hold the
     library's answers (name -> (cell, evidence))."""
 
-    def __init__(self, builders):
+    def __init__(self, builders, provided=()):
         self.builders = set(builders)
+        self.provided = frozenset(provided)
         self.models: set = set()
         self.derived: dict = {}
 
@@ -117,7 +123,7 @@ class _Reader:
                 return True
         return False
 
-    def bind(self, target, value, cell, evidence, answer_names):
+    def bind(self, target, value, cell, evidence, answer_names, given=False):
         names = []
         for sub in ast.walk(target):
             if isinstance(sub, ast.Name) and isinstance(sub.ctx, ast.Store):
@@ -125,7 +131,8 @@ class _Reader:
             elif isinstance(sub, ast.Subscript) and isinstance(sub.ctx, ast.Store) and \
                     _namespace(sub.value):
                 names += list(answer_names)  # globals()["M"] = ...: any answer, by name
-        model, derived = self.is_model(value), value is not None and self.is_derived(value)
+        model = self.is_model(value)
+        derived = not given and value is not None and self.is_derived(value)
         for name in names:
             self.models.discard(name)
             self.derived.pop(name, None)
@@ -144,9 +151,10 @@ class _Reader:
                 value = node.value
                 if isinstance(node, ast.AugAssign) and not self.is_derived(value):
                     continue  # M += honest keeps what M was
-                evidence = ast.unparse(node)[:120]
+                text = ast.unparse(node)
                 for target in targets:
-                    self.bind(target, value, cell, evidence, answer_names)
+                    self.bind(target, value, cell, text[:120], answer_names,
+                              given=text in self.provided)
             elif isinstance(node, (ast.For, ast.AsyncFor, ast.withitem)):
                 target = node.target if isinstance(node, (ast.For, ast.AsyncFor)) \
                     else node.optional_vars
@@ -163,9 +171,10 @@ def _namespace(node) -> bool:
     return isinstance(node, ast.Attribute) and node.attr == "user_ns"
 
 
-def library_bindings(sources, answer_names, *, upto=None) -> dict:
+def library_bindings(sources, answer_names, *, upto=None, provided=()) -> dict:
     """The answer names whose value, after cell ``upto`` (default: the last), the code takes
-    from a catalogue model: name -> ``(cell, evidence)``.
+    from a catalogue model: name -> ``(cell, evidence)``. A statement in ``provided`` (what the
+    exercise hands out) takes nothing.
 
     Examples
     --------
@@ -175,8 +184,10 @@ def library_bindings(sources, answer_names, *, upto=None) -> dict:
     {'M': (1, 'M = eom.mass_matrix')}
     >>> library_bindings(cells + ["M = sp.Matrix([[I + m*a**2]])"], ["M"])
     {}
+    >>> library_bindings(cells, ["M"], provided={"eom = model.eom"})
+    {}
     """
-    reader = _Reader(_builders())
+    reader = _Reader(_builders(), provided)
     for index, source in enumerate(sources):
         if upto is not None and index > upto:
             break
@@ -248,12 +259,13 @@ def is_reference(question, value) -> bool:
         return False
 
 
-def find_copies(sources, questions, verdicts, values) -> list:
+def find_copies(sources, questions, verdicts, values, provided=()) -> list:
     """The :class:`Copy` of every passing answer that the notebook took from the library.
 
     ``sources``: the notebook's code cells; ``questions``: the assignment's; ``verdicts``: the
     grader's :class:`~course_lib.grading.verdict.QuestionVerdict` of each (same order);
-    ``values``: answer key -> :class:`~course_lib.grading.execute.Exported`.
+    ``values``: answer key -> :class:`~course_lib.grading.execute.Exported`; ``provided``:
+    the statements the exercise hands out (``Assignment.provided``).
     """
     from . import wire
     copies = []
@@ -264,7 +276,7 @@ def find_copies(sources, questions, verdicts, values) -> list:
             continue
         exported = values.get(q.answer)
         cell = getattr(exported, "cell", None)
-        static = library_bindings(sources, [q.answer_name], upto=cell)
+        static = library_bindings(sources, [q.answer_name], upto=cell, provided=provided)
         if q.answer_name in static:
             where, evidence = static[q.answer_name]
             copies.append(Copy(q.id, "static", where, evidence))

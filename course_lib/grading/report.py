@@ -122,6 +122,8 @@ def feedback_markdown(assignment, rec) -> str:
     else:
         lines.append("This grade ran every check of the exercise; all of them were visible in "
                      "your notebook.")
+    lines += ["", "Cells are named by their place in your notebook, counting every cell from the "
+                  "top (Markdown cells too), and by their first line."]
     lines += ["", "| question | check | points | result |", "|---|---|---|---|"]
     for q in rec.get("questions", []):
         lines.append(f"| {_esc(q['id'])} | {'hidden' if q['hidden'] else 'visible'} | "
@@ -135,6 +137,8 @@ def feedback_markdown(assignment, rec) -> str:
         lines.append(_esc(q["message"]))
         if q.get("diagnosis"):
             lines += ["", f"**Diagnosis:** {_esc(q['diagnosis'])}"]
+        if q.get("changed"):
+            lines += ["", f"**Not what your notebook showed:** {_esc(q['changed'])}"]
         where = {"check cell": "right after your check cell", "checkpoint":
                  "after the last cell that set it, before the notebook stopped",
                  "end": "at the end of your notebook"}.get(q.get("where", ""))

@@ -22,9 +22,18 @@ problem code                when
 ``export-failed``           the answers could not be read (display machinery broken)
 ``grader-error``            the grader could not finish a verdict
 ``copied-answer``           a passing answer taken from the library (:mod:`.provenance`)
+``changed-after-check``     the notebook as saved shows a verdict the graded run (top to
+                            bottom) contradicts, or a cell below a check that sets its answer
+                            ran before it (an out-of-order fix): the cells are named
+``check-error``             a check of the course crashed on an answer (the traceback is kept
+                            in the question's record)
 ``output-limit``            (note) more output than the cap; the rest was discarded
-``cell-errors``             (note) cells raised errors
+``cell-errors``             (note) cells raised errors (not those tagged
+                            ``raises-exception``: the exercise means them to fail)
 ==========================  ===========================================================
+
+Cells are named as the student finds them: their place among all the notebook's cells,
+Markdown included (as JupyterLab lists them), and their first line.
 
 Every problem but the notes sets the status to ``needs review``; the questions answered before
 a crash or timeout are graded all the same (partial credit). Warnings and anything printed to
@@ -32,6 +41,7 @@ stderr are ignored.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import re
@@ -40,14 +50,14 @@ from dataclasses import dataclass
 
 import nbformat
 
-from .execute import Execution, plan_exports, run_submission
+from .execute import SEEN, Execution, plan_exports, run_submission
 from .provenance import POLICIES, find_copies
 from .verdict import QuestionVerdict, judge
 
 __all__ = ["grade_submission", "read_notebook", "overlap", "Overlap", "GRADER_VERSION", "NOTES"]
 
 #: Bumped when a change can alter a verdict; records of another version are regraded.
-GRADER_VERSION = "2"
+GRADER_VERSION = "3"
 NOTES = {"output-limit", "cell-errors"}
 MAX_BYTES = 100_000_000
 
@@ -95,8 +105,8 @@ def read_notebook(data: bytes):
         cells = raw["worksheets"][0].get("cells")
     if not isinstance(cells, list):
         raise Unreadable("the file is JSON but not a notebook (no list of cells)")
-    sources, ids = [], []
-    for c in cells:
+    sources, ids, infos = [], [], []
+    for position, c in enumerate(cells):
         if not isinstance(c, dict):
             continue
         ids.append(str(c.get("id", "")))
@@ -106,11 +116,63 @@ def read_notebook(data: bytes):
         if isinstance(src, list):
             src = "".join(s for s in src if isinstance(s, str))
         if isinstance(src, str):
-            sources.append(src)
-    sources = [s.replace("\x00", "") for s in sources]
+            sources.append(src.replace("\x00", ""))
+            infos.append(_cell_info(c, position, ids[-1]))
     clean = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(s) for s in sources])
     clean.metadata["course_lib_cell_ids"] = ids
+    clean.metadata["course_lib_cells"] = infos
     return clean, problems
+
+
+#: The marks of a rendered check result (course_lib.check.result) and the status they show.
+_SHOWN = {"✓": "pass", "✗": "fail", "…": "unanswered", "!": "invalid"}
+_SHOWN_LINE = re.compile(r"^([✓✗…!]) [^\n\[]*\[question ([^,\]]+)[,\]]", re.MULTILINE)
+
+
+def _output_text(output) -> str:
+    if not isinstance(output, dict):
+        return ""
+    if output.get("output_type") == "stream":
+        text = output.get("text", "")
+    else:
+        data = output.get("data") if isinstance(output.get("data"), dict) else {}
+        text = data.get("text/plain", "")
+    if isinstance(text, list):
+        text = "".join(t for t in text if isinstance(t, str))
+    return text if isinstance(text, str) else ""
+
+
+def shown_verdicts(outputs) -> dict:
+    """``{question id: status}`` that a code cell's saved outputs show (the rendered results of
+    its checks, :meth:`course_lib.check.CheckResult.text`); what the student saw when saving.
+
+    Read from the student's file, so it proves nothing about a grade: the grader uses it only to
+    ask for a review when the graded run contradicts it.
+
+    Examples
+    --------
+    >>> shown_verdicts([{"output_type": "execute_result",
+    ...                  "data": {"text/plain": "✓ mass matrix [question M, 2/2 points]: correct."}}])
+    {'M': 'pass'}
+    """
+    shown = {}
+    for output in outputs if isinstance(outputs, list) else []:
+        for mark, qid in _SHOWN_LINE.findall(_output_text(output)[:100_000]):
+            shown[qid.strip()] = _SHOWN[mark]
+    return shown
+
+
+def _cell_info(cell, position, cell_id) -> dict:
+    """What the grader keeps of a code cell besides its source: where it is in the notebook as
+    the student sees it (``number``, 1-based over all cells, Markdown included), its id, tags,
+    execution count and the verdicts its saved outputs show."""
+    meta = cell.get("metadata") if isinstance(cell.get("metadata"), dict) else {}
+    tags = meta.get("tags") if isinstance(meta.get("tags"), list) else []
+    count = cell.get("execution_count")
+    return {"number": position + 1, "id": cell_id,
+            "tags": [t for t in tags if isinstance(t, str)][:20],
+            "count": count if isinstance(count, int) and not isinstance(count, bool) else None,
+            "shown": shown_verdicts(cell.get("outputs"))}
 
 
 @dataclass(frozen=True)
@@ -185,7 +247,14 @@ def _finish(rec, problems, verdicts):
     for code, message in problems:
         (rec["notes"] if code in NOTES else rec["reasons"]).append({"code": code,
                                                                   "message": message})
-    if any(v.status == "error" for v in verdicts):
+    crashed = [v.id for v in verdicts if v.status == "error" and v.traceback
+                and v.message.startswith("the check itself failed")]
+    if crashed:
+        rec["reasons"].append({"code": "check-error", "message":
+                               f"a check of the course crashed on question(s) "
+                               f"{', '.join(crashed)} (the traceback is in the question's "
+                               "record): a fault of ours, not the student's"})
+    if any(v.status == "error" and v.id not in crashed for v in verdicts):
         rec["reasons"].append({"code": "grader-error", "message":
                                "the grader could not finish some verdicts (see the questions)"})
     rec["questions"] = [v.to_dict() for v in verdicts]
@@ -199,11 +268,21 @@ def _unrun(assignment, status, message):
                             status=status, message=message) for q in assignment.questions]
 
 
-def _copies(nb, assignment, verdicts, execution, copied):
+def _as_checked(q, plan, execution):
+    """``q``, or ``q`` reading the expression the notebook's own check of it judged (a renamed
+    variable) when that was read at the check cell: graded as seen."""
+    text = plan.read_as.get(q.id)
+    got = execution.values.get(text) if text else None
+    if got is None or got.data is None or got.where != "check cell":
+        return q
+    return dataclasses.replace(q, answer=text, setup="")
+
+
+def _copies(nb, assignment, verdicts, execution, copied, graded=None):
     """The ``copied-answer`` problem (and the verdicts marked), or nothing."""
     try:
-        found = find_copies([c.source for c in nb.cells], assignment.questions, verdicts,
-                            execution.values)
+        found = find_copies([c.source for c in nb.cells], graded or assignment.questions, verdicts,
+                            execution.values, provided=getattr(assignment, "provided", ()))
     except Exception as exc:  # noqa: BLE001 - the reading must not cost a grade
         return [("grader-error", f"the grader could not read where the answers came from: "
                                  f"{type(exc).__name__}: {exc}")]
@@ -219,6 +298,60 @@ def _copies(nb, assignment, verdicts, execution, copied):
     cost = ("these answers score 0" if copied == "zero" else
             "the points are kept; an instructor should look")
     return [("copied-answer", "; ".join(c.message for c in found) + f" ({cost})")]
+
+
+def _seen(execution, qid):
+    from . import wire
+    got = execution.values.get(SEEN + qid)
+    if got is None or got.data is None or got.where != "check cell":
+        return None
+    try:
+        value = wire.decode(got.data)
+    except wire.WireError:
+        return None
+    return value if isinstance(value, str) and value in _SHOWN.values() else None
+
+
+_MARK = {v: k for k, v in _SHOWN.items()}
+
+
+def _changed(nb, assignment, plan, verdicts, execution, graded=None):
+    """``changed-after-check``: a visible question whose grade (the notebook run from the top)
+    is worse than what the student saw -- its saved check output shows ✓, or a cell below its
+    check that sets the answer ran before the check (an out-of-order fix); the verdicts are
+    marked (``changed``) and the cells named. Also records ``seen`` and ``saved``."""
+    infos = nb.metadata.get("course_lib_cells") or [{} for _ in nb.cells]
+    found = []
+    for q, v in zip(graded or assignment.questions, verdicts, strict=True):
+        if q.hidden:
+            continue
+        v.seen = _seen(execution, q.id)
+        checks = sorted(i for i, keys in plan.final_after.items() if SEEN + q.id in keys)
+        shown = [(i, infos[i].get("shown", {}).get(q.id)) for i in checks]
+        shown = [(i, st) for i, st in shown if st]
+        check_cell, v.saved = shown[-1] if shown else (checks[-1] if checks else None, None)
+        if v.status == "pass" or check_cell is None:
+            continue
+        count = infos[check_cell].get("count")
+        late = [i for i in plan.binders.get(q.answer, []) if i > check_cell
+                and count is not None and infos[i].get("count") is not None
+                and infos[i]["count"] < count]
+        if v.saved != "pass" and not late:
+            continue
+        where = execution.label(check_cell)
+        why = (f"question {q.id}: the notebook as saved shows {_MARK.get(v.saved, '')} "
+               f"{v.saved} at its check, {where}, but run from the top it gives "
+               f"{_MARK.get(v.status, '')} {v.status}" if v.saved else
+               f"question {q.id}: run from the top, its check ({where}) gives "
+               f"{_MARK.get(v.status, '')} {v.status}")
+        if late:
+            why += (f"; {execution.label(late[-1])}, below the check, sets `{q.answer_name}` "
+                    f"and ran before it (execution count [{infos[late[-1]]['count']}] < "
+                    f"[{count}]): the fix must go above the check")
+        v.changed = why + ("; run the notebook from the top (Restart Kernel and Run All) "
+                           "before saving")
+        found.append(v.changed)
+    return [("changed-after-check", "; ".join(found))] if found else []
 
 
 def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
@@ -252,15 +385,23 @@ def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
     plan = plan_exports([c.source for c in nb.cells], assignment.questions)
     execution: Execution = run_submission(nb, plan, factory, limits)
     problems += execution.problems
-    errors = [c for c in execution.cells if c.status == "error"]
+    errors = [c for c in execution.cells if c.status == "error" and not c.deliberate]
     if errors:
-        problems.append(("cell-errors", f"{len(errors)} cell(s) raised an error, first cell "
-                                        f"{errors[0].index + 1}: {errors[0].error}"))
+        problems.append(("cell-errors", f"{len(errors)} cell(s) raised an error, the first "
+                                        f"{errors[0].label or errors[0].index + 1}: "
+                                        f"{errors[0].error}"))
     t1 = time.monotonic()
-    verdicts = [judge(q, execution.values.get(q.answer), execution) for q in assignment.questions]
-    problems += _copies(nb, assignment, verdicts, execution, copied)
-    rec["cells"] = [{"index": c.index, "status": c.status, "seconds": c.seconds,
-                     "error": c.error} for c in execution.cells]
+    graded = [_as_checked(q, plan, execution) for q in assignment.questions]
+    verdicts = [judge(q, execution.values.get(q.answer), execution) for q in graded]
+    for q, g, v in zip(assignment.questions, graded, verdicts, strict=True):
+        if g is not q:
+            v.message += (f" (Graded `{g.answer}`, the answer your check cell judges; the "
+                          f"exercise calls it `{q.answer}`.)")
+    problems += _copies(nb, assignment, verdicts, execution, copied, graded)
+    problems += _changed(nb, assignment, plan, verdicts, execution, graded)
+    rec["cells"] = [{"index": c.index, "label": c.label, "status": c.status,
+                     "seconds": c.seconds, "error": c.error, "deliberate": c.deliberate}
+                    for c in execution.cells]
     rec["sandbox"] = execution.sandbox
     rec["timings"] = {**execution.timings, "verdicts": round(time.monotonic() - t1, 3),
                       "total": round(time.monotonic() - t0, 3)}

@@ -37,6 +37,11 @@ class QuestionVerdict:
     (the grader could not finish this verdict: needs review). ``where`` says when the answer was
     read: right after the student's check cell, at a checkpoint, or at the end. ``copied``
     says why the answer looks taken from the library (:mod:`.provenance`), else empty.
+    ``seen`` is the status the notebook's own check of the question gave in the graded run (read
+    from the kernel: informative only), ``saved`` the one its saved output shows, ``changed``
+    why the grade differs from what the student saw (:mod:`.submission`), else empty.
+    ``traceback`` keeps, for ``error``, what failed in the check or the grader (for the
+    instructor; the student's feedback does not show it).
     """
 
     id: str
@@ -51,6 +56,10 @@ class QuestionVerdict:
     where: str = ""
     seconds: float = 0.0
     copied: str = ""
+    seen: str | None = None
+    saved: str | None = None
+    changed: str = ""
+    traceback: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -157,18 +166,9 @@ def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOU
         if stopped:
             return done("not-run", f"not graded: {stopped} before `{name}` could be read.")
         return done("missing", f"`{name}` could not be read from your notebook.")
+    failed = _failed_binder(question, exported, execution)
     if exported.missing:
-        hint = ""
-        names = list(getattr(execution, "names", []) or [])
-        close = difflib.get_close_matches(question.answer_name, names, n=1, cutoff=0.6)
-        if close:
-            hint = f" Did you rename it? Your notebook defines `{close[0]}`."
-        stopped = _stopped(execution)
-        if stopped:
-            return done("not-run", f"`{name}` was not defined when {stopped}.{hint}")
-        return done("missing", f"your notebook defines no `{question.answer_name}` (the answer "
-                               f"to question {question.id}); keep the variable name the exercise "
-                               f"gives.{hint}")
+        return done(*_missing(question, execution, failed))
     if exported.error:
         return done("invalid", f"your answer `{name}` could not be read: {exported.error}")
     try:
@@ -202,14 +202,76 @@ def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOU
         return done("error", f"the grader could not decide this answer within {timeout:g} s; "
                              "your instructor will look at it.")
     except Exception as exc:  # noqa: BLE001 - a grader bug must not cost a grade silently
+        import traceback
         return done("error", f"the grader failed on this answer ({type(exc).__name__}: {exc}); "
-                             "your instructor will look at it.")
+                             "your instructor will look at it.",
+                    traceback=traceback.format_exc()[-4000:])
+    crash = (result.details or {}).get("check_error")
+    if crash:  # our check crashed: not the student's invalid answer, and not a grade
+        return done("error", "the check itself failed on this answer (a fault in the course's "
+                             "checks, not in your answer); your instructor will look at it.",
+                    traceback=str(crash)[-4000:])
     secrets = _secrets(question, check) if question.hidden else []
     diagnosis = result.diagnosis
-    return done(str(result.status), _redact(str(result.message or ""), secrets),
+    message = _redact(str(result.message or ""), secrets)
+    if failed is not None and result.status != "pass":
+        message += (f" (Note: {failed.label}, which sets `{question.answer_name}`, "
+                    f"{_how(failed)} when the grader ran your notebook, so this is the value "
+                    "from before that cell.)")
+    return done(str(result.status), message,
                 diagnosis=None if diagnosis is None else _redact(str(diagnosis), secrets),
                 score=float(result.score),
                 wrong_entries=[[int(i) for i in e] for e in result.wrong_entries])
+
+
+def _missing(question, execution, failed):
+    """``(status, message)`` of an answer whose name the notebook never defined: the cell that
+    should have set it and what went wrong there, else the names it has instead."""
+    answer = question.answer_name
+    if failed is not None:
+        status = "missing" if failed.status == "error" else "not-run"
+        return status, (f"not graded: {failed.label}, which sets `{answer}`, {_how(failed)} "
+                        f"when the grader ran your notebook, so `{answer}` was never set."
+                        + _fix(failed))
+    hint = ""
+    names = list(getattr(execution, "names", []) or [])
+    close = difflib.get_close_matches(answer, names, n=1, cutoff=0.6)
+    if close:
+        hint = f" Did you rename it? Your notebook defines `{close[0]}`."
+    stopped = _stopped(execution)
+    if stopped:
+        return "not-run", f"`{question.answer}` was not defined when {stopped}.{hint}"
+    return "missing", (f"your notebook defines no `{answer}` (the answer to question "
+                       f"{question.id}); keep the variable name the exercise gives.{hint}")
+
+
+def _failed_binder(question, exported, execution):
+    """The last cell that sets the answer (at or before where it was read) and did not finish
+    in the graded run -- it raised, timed out or killed the kernel -- or None."""
+    if execution is None:
+        return None
+    cells = getattr(execution, "binders", {}).get(question.answer, [])
+    upto = getattr(exported, "cell", None)
+    runs = [execution.run_of(i) for i in cells if upto is None or i <= upto]
+    runs = [r for r in runs if r is not None and r.status != "skipped"]
+    if not runs or runs[-1].status not in ("error", "timeout", "died"):
+        return None
+    return runs[-1]
+
+
+def _how(run) -> str:
+    if run.status == "timeout":
+        return run.error or "timed out"
+    if run.status == "died":
+        return "killed the kernel"
+    return f"raised {run.error}" if run.error else "raised an error"
+
+
+def _fix(run) -> str:
+    if run.status == "timeout":
+        return (" Make that step faster (the exercise's header states the grader's time limit "
+                "per cell) and run the notebook from the top before you save it.")
+    return " Fix that cell and run the notebook from the top (Restart Kernel and Run All)."
 
 
 def _stopped(execution):
