@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parent
 
 # test files (fnmatch patterns) that start kernels: every grading test does, unless listed pure
 KERNEL_FILES = {"test_grading*.py"}
-PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py"}
+PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py", "test_grading_as_seen_rules.py"}
 BROWSER_FILES = {"test_browser.py"}
 SLOW_FILES = {"test_benchmarks.py", "test_tiers.py"}
 # fixtures (tests/conftest.py) that execute notebooks: a test using one is a kernel test

@@ -238,3 +238,22 @@ def test_tutorials_have_a_widget_and_an_animation():
         assert "application/vnd.jupyter.widget-view+json" in text, f"{path.name}: no widget"
         if not path.name.startswith("00_"):
             assert "animation" in text, f"{path.name}: no animation"
+
+
+def test_every_exercise_header_states_the_graders_time_limits():
+    """The limits come from one definition (grading.Limits), also the defaults of `course grade`."""
+    import argparse
+
+    from course_lib.grading import Limits
+    from course_lib.grading.cli import add_arguments
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args([])
+    limits = Limits()
+    assert (args.cell_timeout, args.timeout) == (limits.cell_timeout, limits.timeout)
+    note = nbs.grading_note()
+    assert f"longer than {limits.cell_timeout:g} s" in note and f"{limits.timeout:g} s" in note
+    for path in sorted((ROOT / "solutions").glob("*.ipynb")):
+        exercise = nbs.make_exercise(nbs.read_notebook(path), name=path.stem)
+        header = next(c for c in exercise.cells if c.cell_type == "markdown")
+        assert header.source.endswith(note), path.name

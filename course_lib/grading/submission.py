@@ -309,7 +309,8 @@ def _seen(execution, qid):
         value = wire.decode(got.data)
     except wire.WireError:
         return None
-    return value if isinstance(value, str) and value in _SHOWN.values() else None
+    text = getattr(value, "text", value)  # wire.TextAnswer: text stays data, never code
+    return text if isinstance(text, str) and text in _SHOWN.values() else None
 
 
 _MARK = {v: k for k, v in _SHOWN.items()}
