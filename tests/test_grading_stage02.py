@@ -9,6 +9,8 @@ import pytest
 import course_lib
 from course_lib.grading import AssignmentError, KernelFactory, Limits, grade_batch
 from course_lib.grading import load_assignment
+from course_lib.notebooks import strip_outputs
+from stage_grading import SKIP, assert_graded_as_seen, broken_submission  # tests/ on sys.path
 
 ROOT = Path(course_lib.__file__).resolve().parents[1]
 SOLUTION = ROOT / "solutions" / "02_double_pendulum.ipynb"
@@ -41,7 +43,7 @@ def _with_mass_matrix(source):
     for c in nb.cells:
         c.source = c.source.replace(SOLUTION_M, source)
     assert any(source in c.source for c in nb.cells), "the solution no longer has " + SOLUTION_M
-    return nb
+    return strip_outputs(nb)  # a student's file shows what it ran, not the solution's outputs
 
 
 @pytest.fixture(scope="module")
@@ -60,9 +62,12 @@ def graded(tmp_path_factory, assignment_cache):
             raise
         subs = root / "subs"
         subs.mkdir()
+        nbformat.write(nbformat.read(SOLUTION, as_version=4), subs / "solution.ipynb")
         nb = nbformat.read(SOLUTION, as_version=4)
-        nbformat.write(nb, subs / "solution.ipynb")
         (subs / "exercise.ipynb").write_bytes(EXERCISE.read_bytes())
+        broken, plan = broken_submission(SOLUTION, assignment, skip=SKIP[SOLUTION.stem])
+        nbformat.write(broken, subs / "broken.ipynb")
+        (root / "broken.json").write_text(json.dumps(plan))
         mistake = False
         for c in nb.cells:  # link 2's inertia multiplied by theta2_dot alone
             if "omega2 = theta1.diff(t) + theta2.diff(t)" in c.source:
@@ -70,7 +75,7 @@ def graded(tmp_path_factory, assignment_cache):
                                             "omega2 = theta2.diff(t)")
                 mistake = True
         if mistake:
-            nbformat.write(nb, subs / "omega2.ipynb")
+            nbformat.write(strip_outputs(nb), subs / "omega2.ipynb")
         (subs / "stage01.ipynb").write_bytes(STAGE01.read_bytes())  # the wrong file handed in
         for name, source in (("copied", COPIED), ("by_hand", BY_HAND)):
             nbformat.write(_with_mass_matrix(source), subs / f"{name}.ipynb")
@@ -91,8 +96,14 @@ def test_the_solution_scores_full_marks(graded):
     assignment, recs, _ = graded
     rec = recs["solution"]
     assert rec["status"] == "graded", rec["reasons"]
-    assert rec["score"] == assignment.max_points
-    assert any(q.hidden for q in assignment.questions)
+    assert rec["score"] == assignment.max_points == 16
+    # the hidden eom_forcing read `eom`, made by a provided cell "not graded here": gone
+    assert not any(q.hidden for q in assignment.questions)
+
+
+def test_graded_as_seen(graded):
+    """The grade is what the checks showed; skipping the provided `eom` cell costs nothing."""
+    assert_graded_as_seen(*graded)
 
 
 def test_the_exercise_is_unanswered_everywhere(graded):

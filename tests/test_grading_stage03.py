@@ -3,7 +3,7 @@ exercise as generated scores nothing (every visible check "not answered yet"), a
 with the coupler's inertia taken about its pin A is diagnosed by the closed-loop provider."""
 import pytest
 
-from stage_grading import by_id, grade_stage  # tests/ is on sys.path
+from stage_grading import assert_graded_as_seen, by_id, grade_stage  # tests/ is on sys.path
 
 RIGHT = "T += (I1 * theta1.diff(t)**2 + I2 * theta2.diff(t)**2 + I3 * theta3.diff(t)**2) / 2"
 ABOUT_A = ("T += (I1 * theta1.diff(t)**2 + (I2 + m2 * (a2**2 + h2**2)) * theta2.diff(t)**2"
@@ -39,3 +39,10 @@ def test_the_coupler_inertia_about_its_pin_is_diagnosed(graded):
     assert "the moment of inertia of the coupler about its pivot" in q["M_aug"]["diagnosis"]
     assert q["phi"]["status"] == "pass"          # the loop closure does not depend on it
     assert 0 < rec["score"] < rec["max_score"]
+
+
+def test_graded_as_seen(graded):
+    """Every question's grade is the verdict its own check showed (issue 18); the broken
+    submission (a fix below a check run before it, a renamed answer, a skipped provided cell)
+    loses only the question its run from the top did not answer, and that one goes to review."""
+    assert_graded_as_seen(*graded)

@@ -3,7 +3,7 @@ exercise as generated scores nothing (every check "not answered yet"), and a sol
 leg's other working mode loses the inverse-kinematics points with that diagnosis."""
 import pytest
 
-from stage_grading import by_id, grade_stage  # tests/ is on sys.path
+from stage_grading import assert_graded_as_seen, by_id, grade_stage  # tests/ is on sys.path
 
 RIGHT_MODE = "return sp.atan2(d[1], d[0]) + mode * beta"
 OTHER_MODE = "return sp.atan2(d[1], d[0]) - mode * beta"   # the elbow on the other side
@@ -39,3 +39,10 @@ def test_the_other_working_mode_is_diagnosed(graded):
     assert q["ik"]["status"] == "fail" and q["ik_leg3_mode"]["status"] == "fail"
     assert "other working mode" in q["ik"]["diagnosis"]
     assert q["closure"]["status"] == "pass" and q["A"]["status"] == "pass"
+
+
+def test_graded_as_seen(graded):
+    """Every question's grade is the verdict its own check showed (issue 18); the broken
+    submission (a fix below a check run before it, a renamed answer, a skipped provided cell)
+    loses only the question its run from the top did not answer, and that one goes to review."""
+    assert_graded_as_seen(*graded)

@@ -3,7 +3,7 @@ exercise as generated scores nothing (every check "not answered yet"), and the f
 the stage -- the mass matrix of the planar pendulum -- is graded with its diagnosis."""
 import pytest
 
-from stage_grading import by_id, grade_stage  # tests/ is on sys.path
+from stage_grading import assert_graded_as_seen, by_id, grade_stage  # tests/ is on sys.path
 
 OMEGA_B = "omega_B = sp.Matrix([theta2.diff(t), theta1.diff(t) * s2, theta1.diff(t) * c2])"
 PLANAR = "omega_B = sp.Matrix([theta2.diff(t), 0, 0])"
@@ -21,9 +21,10 @@ def test_the_solution_scores_full_marks(graded):
     assert rec["status"] == "graded", rec["reasons"]
     assert rec["score"] == assignment.max_points
     ids = {q.id for q in assignment.questions}
-    assert {"T", "V", "M", "kane", "AB_up", "poles_zero", "poles_up", "poles_centred",
-            "kane_M", "AB_down"} <= ids
-    assert any(q.hidden for q in assignment.questions)
+    assert {"T", "V", "M", "kane", "AB_up", "poles_zero", "poles_up", "poles_centred"} == ids
+    # the hidden kane_M (re-graded the student's system) and AB_down (called the student's
+    # linear_ab(0) at the end of the notebook) are gone (issue 18)
+    assert not any(q.hidden for q in assignment.questions)
 
 
 def test_the_exercise_is_unanswered_everywhere(graded):
@@ -43,3 +44,10 @@ def test_the_planar_pendulum_is_diagnosed(graded):
     assert q["kane"]["status"] == "pass"
     assert 0 < rec["score"] < rec["max_score"]
     assert "**Diagnosis:**" in (out / "feedback" / "planar.md").read_text()
+
+
+def test_graded_as_seen(graded):
+    """Every question's grade is the verdict its own check showed (issue 18); the broken
+    submission (a fix below a check run before it, a renamed answer, a skipped provided cell)
+    loses only the question its run from the top did not answer, and that one goes to review."""
+    assert_graded_as_seen(*graded)

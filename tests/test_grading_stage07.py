@@ -3,7 +3,7 @@ exercise as generated scores nothing (every check "not answered yet"), and the r
 (the roll centre's height h_r for the roll arm h_g) is diagnosed."""
 import pytest
 
-from stage_grading import by_id, grade_stage  # tests/ is on sys.path
+from stage_grading import assert_graded_as_seen, by_id, grade_stage  # tests/ is on sys.path
 
 RIGHT = 'roll_gain = d["m_s"] * d["h_g"] / (d["K_phi_f"] + d["K_phi_r"] - d["m_s"] * d["g"] * d["h_g"])'
 WRONG = 'roll_gain = d["m_s"] * d["h_r"] / (d["K_phi_f"] + d["K_phi_r"] - d["m_s"] * d["g"] * d["h_r"])'
@@ -37,3 +37,10 @@ def test_the_roll_arm_mistake_is_diagnosed(graded):
     assert "roll centre h_r" in (q["roll_gain"]["diagnosis"] or "")
     assert rec["score"] == assignment.max_points - 2
     assert "**Diagnosis:**" in (out / "feedback" / "roll_arm.md").read_text()
+
+
+def test_graded_as_seen(graded):
+    """Every question's grade is the verdict its own check showed (issue 18); the broken
+    submission (a fix below a check run before it, a renamed answer, a skipped provided cell)
+    loses only the question its run from the top did not answer, and that one goes to review."""
+    assert_graded_as_seen(*graded)
