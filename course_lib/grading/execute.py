@@ -114,7 +114,8 @@ class ExportPlan:
     final_after: dict = field(default_factory=dict)
     checkpoint_after: dict = field(default_factory=dict)
     binders: dict = field(default_factory=dict)
-    read_as: dict = field(default_factory=dict)
+    read_as: dict = field(default_factory=dict)   # question -> what its own check judged
+    fallback: dict = field(default_factory=dict)  # the exercise's answer -> that expression
 
 
 def _plain_reference(node) -> bool:
@@ -244,7 +245,9 @@ def plan_exports(sources, questions) -> ExportPlan:
     for key in exprs:
         roots.setdefault(_root_name(key), []).append(key)
     seen_of = {q.id: SEEN + q.id for q in questions if not getattr(q, "hidden", False)}
-    plan = ExportPlan(exprs=exprs, read_as=read_as)
+    plan = ExportPlan(exprs=exprs, read_as=read_as,
+                      fallback={next(q.answer for q in questions if q.id == qid): text
+                                for qid, text in read_as.items()})
     for index, source in enumerate(sources):
         checked, bound, seen = set(), set(), set()
         code = _python(source)
@@ -381,8 +384,12 @@ def _all_final(plan, execution, index) -> bool:
             last[k] = max(last.get(k, -1), cell)
     if set(last) != set(plan.exprs) or max(last.values(), default=0) > index:
         return False
-    return all(execution.values.get(k) is not None and execution.values[k].data is not None
-               and execution.values[k].where == "check cell" for k in plan.exprs)
+
+    def final(key):
+        got = execution.values.get(key)
+        return got is not None and got.data is not None and got.where == "check cell"
+    # a renamed answer read as the student's check judged it stands for the exercise's name
+    return all(final(k) or (k in plan.fallback and final(plan.fallback[k])) for k in plan.exprs)
 
 
 def _store(execution, doc, keys, where, cell):
