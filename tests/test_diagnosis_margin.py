@@ -199,6 +199,7 @@ def test_the_mistakes_of_forming_c_are_named(double, form):
 @pytest.fixture(scope="module")
 def furuta_hand():
     import test_stage05_as_seen as s5   # the hand derivations of stage 05 (tests/ on sys.path)
+    s5.derive()                          # built on first use (tests/corpus.py), not at import
     return s5
 
 
