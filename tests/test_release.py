@@ -149,7 +149,9 @@ def test_check_cells_hold_no_reference_expression(name):
             assert isinstance(call.func, ast.Attribute) and ast.unparse(call.func).startswith(
                 "cl.check."), ast.unparse(call)
             answer, *rest = call.args
-            assert isinstance(answer, ast.Name), f"{name}: the answer must be a name: {cell.source}"
+            assert isinstance(answer, ast.Name) or (     # a name, or a pair of names: (A, B)
+                isinstance(answer, ast.Tuple) and all(isinstance(e, ast.Name) for e in answer.elts)
+            ), f"{name}: the answer must be a name or a tuple of names: {cell.source}"
             assert all(isinstance(a, ast.Name) for a in rest), cell.source
             for kw in call.keywords:     # options: literals, np.radians(...), dicts of literals
                 if kw.arg in ("question", "points", "hidden"):
@@ -170,7 +172,7 @@ def test_hidden_checks_are_never_stricter_than_visible_ones(name):
     for _, calls in _check_calls(nb):
         for call in calls:
             kind = call.func.attr
-            answer = call.args[0].id
+            answer = ast.unparse(call.args[0])         # a name, or a pair such as (A, B)
             options = {k.arg: ast.unparse(k.value) for k in call.keywords
                        if k.arg not in ("question", "points", "hidden")}
             is_hidden = any(k.arg == "hidden" and ast.unparse(k.value) == "True"

@@ -125,3 +125,53 @@ def test_the_widget_examples_are_the_grashof_types_named():
     model = cl.four_bar()
     assert {k: float(v) for k, v in starts.items()} == {
         k: model.defaults()[k] for k in ("L0", "L1", "L2", "L3")}, starts
+
+
+# --- every route to the torque that Question 6 suggests is workable (issue 18: sp.solve took 132 s)
+@pytest.fixture(scope="module")
+def q6_namespace():
+    """The solution's cells up to Question 6, run in this process as a student's kernel would."""
+    import os
+
+    import nbformat
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    nb = nbformat.read(root / S03, as_version=4)
+    namespace, here = {}, os.getcwd()
+    os.chdir(root / "solutions")
+    try:
+        for c in nb.cells:
+            if c.get("id") == "s03-22":
+                break
+            if c.cell_type == "code":
+                source = "\n".join(ln for ln in c.source.splitlines() if not ln.startswith("%"))
+                exec(compile(source, c.get("id"), "exec"), namespace)   # noqa: S102
+    finally:
+        os.chdir(here)
+    return namespace
+
+
+def test_each_route_to_the_torque_the_text_suggests_gives_the_crank_torque(q6_namespace, model):
+    """The routes of s03-22, each run as a student would (no timing here: the rule that each
+    takes about a second is measured by hand, see the closing note of issue 18; the plain
+    sp.solve the text warns of takes half a minute)."""
+    import sympy as sp
+
+    words = " ".join(text(S03, "s03-22").split())
+    g = q6_namespace
+    tau, lam1, lam2, rows = g["tau"], g["lam1"], g["lam2"], g["rows"]
+    put_in = {lam1: g["lambda_x"], lam2: g["lambda_y"]}
+    routes = {
+        "`rows[0].subs(tau, 0).subs({lam1: lambda_x, lam2: lambda_y})`":
+            lambda: rows[0].subs(tau, 0).subs(put_in),
+        "`sp.solve(rows, [tau, lam1, lam2])`":
+            lambda: sp.solve(rows, [tau, lam1, lam2], dict=True)[0][tau],
+        "`sp.solve(row, tau, simplify=False)`":
+            lambda: sp.solve(rows[0].subs(put_in), tau, simplify=False)[0],
+    }
+    for snippet, route in routes.items():
+        assert snippet in words, snippet
+        result = cl.check.crank_torque(route(), model, question="tau")
+        assert result.status == "pass", (snippet, result.message)
+    assert "plain `sp.solve(row, tau)` first simplifies" in words

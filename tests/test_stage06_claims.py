@@ -91,13 +91,50 @@ def test_one_swing_loses_more_than_the_upright_energy_at_the_catalogue_bearing()
     assert (up, one) == (pytest.approx(2e3 * mga, abs=0.05), pytest.approx(1e3 * loss, abs=0.05))
 
 
-def test_the_hanging_gain_lets_the_pendulum_fall_within_half_a_second():
+def _fall_time(pl, controller, tilt=np.radians(10.0)):
+    t = np.linspace(0.0, 1.0, 20001)
+    run = pl.simulate([0.0, np.pi + tilt, 0.0, 0.0], (0.0, 1.0), controller, t_eval=t,
+                      rtol=1e-9, atol=1e-11)
+    from_upright = np.pi - np.abs((run.x[:, 1] + np.pi) % (2 * np.pi) - np.pi)
+    return run.t[np.argmax(from_upright > np.pi / 2)], run.r[0, 0]
+
+
+def test_the_hanging_gain_lets_the_pendulum_fall_as_designed_and_about_upright():
+    """s06-14 and t06-13 explain the computation that Q3 measures (the controller as designed,
+    regulating towards hanging) and, apart, the hanging gain about upright (issue 18: the text
+    once explained the measured fall by the second computation's pole)."""
     assert "falls within half a second" in text(S06, "s06-14")
+    for cell, nb in (("s06-14", S06), ("t06-13", T06)):
+        words = " ".join(text(nb, cell).split())
+        assert "towards *hanging*" in words or "170° from hanging" in words
+        assert "right half plane" in words and "no voltage at all" in words
     t_fall = lqr_fall_time(MODEL, MODEL.defaults(), amplitude=np.radians(10.0))
     assert 0.0 < t_fall < 0.5
-    stated, = numbers(r"90 degrees from upright after ([\d.]+) s", stored(T06, "t06-12"),
-                      "t06-12")
-    assert stated == pytest.approx(t_fall, abs=2e-3)
+    pl = C.plant(MODEL, backend="c")
+    up, hang = pl.linearize(UP), pl.linearize(None)
+    designed = C.lqr(hang, LAB["Q"], LAB["R"], limit=10.0)
+    assert np.allclose(designed.x0, 0.0)                 # it regulates towards hanging
+    K = designed.K
+    about_up = C.StateFeedback(K, up.x0, up.r0, limit=10.0, n_angles=2)
+    free = C.StateFeedback(0 * K, up.x0, up.r0, n_angles=2)
+    t_designed, v_designed = _fall_time(pl, designed)
+    (t_up, _), (t_free, _) = _fall_time(pl, about_up), _fall_time(pl, free)
+    assert t_designed == pytest.approx(t_fall, abs=1e-3)
+    assert t_free < t_designed                           # the push slows the fall a little
+    assert abs(t_up - t_free) < 0.01                     # as fast as with no voltage at all
+    assert max(np.linalg.eigvals(up.A - up.B @ K).real) > 1.0   # a pole in the right half plane
+    out = stored(T06, "t06-12")
+    v, stated = numbers(r"V_m at release ([-\d.]+) V, 90 degrees from upright after ([\d.]+) s",
+                        out, "t06-12")
+    assert stated == pytest.approx(t_fall, abs=2e-3) and v == pytest.approx(v_designed, abs=0.01)
+    pole, free_pole, stated_up = numbers(
+        r"a closed-loop pole at \+([\d.]+) 1/s \(the free pendulum's: \+([\d.]+) 1/s\), "
+        r"90 degrees after ([\d.]+) s", out, "t06-12")
+    assert pole == pytest.approx(max(np.linalg.eigvals(up.A - up.B @ K).real), abs=0.01)
+    assert free_pole == pytest.approx(max(np.linalg.eigvals(up.A).real), abs=0.01)
+    stated_free, = numbers(r"no voltage: 90 degrees after ([\d.]+) s", out, "t06-12")
+    assert stated_up == pytest.approx(t_up, abs=0.006)
+    assert stated_free == pytest.approx(t_free, abs=0.006)
 
 
 def test_lqr_returns_upright_from_10_and_20_degrees_within_the_limit():
