@@ -10,8 +10,10 @@ kernel     nbval's notebook cells; the files matching          a kernel costs se
            KERNEL_FILES (all grading tests but PURE_FILES);    a notebook tens of seconds to run
            any test using a fixture in KERNEL_FIXTURES
 browser    the files in BROWSER_FILES                          a real JupyterLab in Chromium
-slow       the files in SLOW_FILES                             benchmark smoke runs, collections
-                                                               of the whole suite: minutes
+slow       the files in SLOW_FILES                             benchmark smoke runs: minutes
+           the tests in SLOW_TESTS                             each over ~1.5 s on a 2-core
+                                                               machine (swing-ups, corpora, the
+                                                               platforms' dynamics, C builds)
 =========  ==================================================  ===================================
 
 ``python3 tasks.py test --quick`` deselects all three (``-m "not slow and not kernel and not
@@ -43,6 +45,53 @@ KERNEL_FILES = {"test_grading*.py"}
 PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py", "test_grading_as_seen_rules.py"}
 BROWSER_FILES = {"test_browser.py"}
 SLOW_FILES = {"test_benchmarks.py"}
+# single tests (file::function, fnmatch; parameters ignored) that take over ~1.5 s each: the full
+# run holds them, the quick tier (daily work) leaves them out. Measured with
+# `pytest -m "not slow and not kernel and not browser" -n 1 --durations=80`; together they were
+# half of the quick tier's CPU time. tests/test_tiers.py checks each names a test that exists.
+SLOW_TESTS = (
+    "test_stage0[3-7]_as_seen.py::test_grade_is_the_verdict_seen",
+    "test_stage0[3-7]_as_seen.py::test_corpus_is_large_enough",
+    "test_graded_as_seen.py::test_corpus_is_large_enough",
+    "test_stage06_claims.py::test_swing_up_stalls_near_the_stated_angle_*",
+    "test_stage03_claims.py::test_the_computed_torque_reproduces_the_crank_motion",
+    "test_stage03_claims.py::test_drift_and_its_cure",
+    "test_stage03_claims.py::test_each_route_to_the_torque_*",
+    "test_stage04_claims.py::test_each_route_to_det_a_*",
+    "test_stage04_checks.py::test_reduced_mass_matrix_gives_the_kinetic_energy_of_every_body",
+    "test_stage05_claims.py::test_the_arm_convention_and_the_back_emf",
+    "test_stage07_claims.py::test_long_compiled_runs_agree_after_1000_s",
+    "test_stage_claims.py::test_the_shortest_period_is_at_a_equal_sqrt_i_over_m",
+    "test_stage_claims.py::test_animations_are_wide_smooth_and_need_no_network",
+    "test_stage_claims.py::test_sensitivity_to_the_start_as_stated",
+    "test_parallel.py::test_gravity_load_is_the_gradient_of_the_potential_along_the_loops",
+    "test_parallel.py::test_kinetic_energy_and_reduced_mass_matrix_match_a_hand_derivation",
+    "test_parallel.py::test_free_motion_conserves_energy_and_keeps_the_loops_closed",
+    "test_parallel.py::test_multipliers_are_the_pin_forces_newton_euler_of_the_platform",
+    "test_platform_dynamics.py::test_inverse_dynamics_torques_drive_the_forward_simulation_*",
+    "test_platform_dynamics.py::test_tracking_controller_keeps_the_platform_within_1_mm_*",
+    "test_platform_dynamics.py::test_inverse_dynamics_matches_newton_euler_of_each_body",
+    "test_control.py::test_swing_up_*",
+    "test_control.py::test_controllable_upright_and_not_without_the_arm",
+    "test_solvers.py::test_compiled_loop_matches_python_fixed_step_over_10_s",
+    "test_cli.py::test_the_course_command_checks_the_committed_exercises",
+    "test_four_bar.py::test_inverse_dynamics_torque_reproduces_the_crank_motion",
+    "test_statespace.py::test_reduced_mass_matrix_is_symmetric_positive_definite_*",
+    "test_statespace.py::test_a_constrained_eom_is_simulated_through_its_statespace",
+    "test_statespace.py::test_the_compiled_saddle_point_solve_equals_the_python_one",
+    "test_codegen.py::test_missing_compiler_falls_back_to_python_with_one_message",
+    "test_codegen.py::test_rhs_matches_independent_solve",
+    "test_codegen.py::test_compiled_chain_conserves_energy_and_follows_the_python_trajectory",
+    "test_codegen.py::test_auto_backend_is_chosen_by_model_size",
+    "test_eom.py::test_lagrange_with_a_loop_closure_matches_the_generated_four_bar",
+    "test_soundness_stage04_06.py::test_leg_closure_soundness",
+    "test_dae.py::test_ida_follows_the_reduced_vehicle_over_10_s",
+    "test_dae.py::test_four_bar_through_the_general_reduction_equals_stage_03_at_random_states",
+    "test_kinematics_parallel.py::test_mode_count_over_random_geometries_including_none_and_six",
+    "test_vehicle.py::test_numeric_elimination_equals_the_symbolic_one",
+    "test_diagnosis_margin.py::test_a_missing_inertia_term_is_not_numbers",
+    "test_stage06_check.py::test_rounding_that_barely_changes_the_loop_passes_and_one_percent_fails",
+)
 # fixtures (tests/conftest.py) that execute notebooks: a test using one is a kernel test
 KERNEL_FIXTURES = {"solution_records", "solution_assignment", "run_notebook"}
 
@@ -69,9 +118,16 @@ def tier(item):
         found.add("kernel")
     if name in BROWSER_FILES:
         found.add("browser")
-    if name in SLOW_FILES:
+    if name in SLOW_FILES or is_slow_test(name, getattr(item, "originalname", None)
+                                          or getattr(item, "name", "")):
         found.add("slow")
     return found
+
+
+def is_slow_test(file_name: str, function: str) -> bool:
+    """Whether ``file_name::function`` (parameters ignored) matches one of SLOW_TESTS."""
+    node = f"{file_name}::{function.split('[')[0]}"
+    return any(fnmatch(node, pattern) for pattern in SLOW_TESTS)
 
 
 KERNEL_GUARD = pytest.StashKey[pytest.MonkeyPatch]()

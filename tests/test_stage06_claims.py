@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 T06 = "tutorials/06_furuta_control.ipynb"
 S06 = "solutions/06_furuta_control.ipynb"
 UP = {"theta2": sp.pi}
+TILT = np.radians(10.0)       # the release of Q3 and t06-12, from upright
 MODEL = cl.furuta_pendulum()
 
 
@@ -91,7 +92,7 @@ def test_one_swing_loses_more_than_the_upright_energy_at_the_catalogue_bearing()
     assert (up, one) == (pytest.approx(2e3 * mga, abs=0.05), pytest.approx(1e3 * loss, abs=0.05))
 
 
-def _fall_time(pl, controller, tilt=np.radians(10.0)):
+def _fall_time(pl, controller, tilt=TILT):
     t = np.linspace(0.0, 1.0, 20001)
     run = pl.simulate([0.0, np.pi + tilt, 0.0, 0.0], (0.0, 1.0), controller, t_eval=t,
                       rtol=1e-9, atol=1e-11)

@@ -11,6 +11,7 @@ and -- in a small pytest run of its own on files made here -- that the option re
 import os
 import subprocess
 import sys
+from fnmatch import fnmatch
 from pathlib import Path
 
 import pytest
@@ -34,12 +35,13 @@ root_conftest = _root_conftest()
 SUBPROCESS_TIMEOUT = 300       # a small pytest run of a few files: seconds, also when loaded
 
 
-def _item(path, fixtures=(), nbval=False):
+def _item(path, fixtures=(), nbval=False, name="test_x"):
     """A stand-in for a collected item: what ``tier`` and ``stream_of`` read of it."""
     cls = type("IPyNbCell" if nbval else "Function", (), {})
     item = cls()
     item.path = ROOT / path
     item.fixturenames = list(fixtures)
+    item.name = item.originalname = name
     return item
 
 
@@ -51,6 +53,8 @@ def _stream(path, **kw):
     ("tests/test_eom.py", {}, "unit", set()),
     ("course_lib/eom.py", {}, "unit", set()),                       # a doctest
     ("tests/test_benchmarks.py", {}, "unit", {"slow"}),
+    ("tests/test_control.py", {"name": "test_swing_up_from_hanging_reaches_upright_and_stays"},
+     "unit", {"slow"}),                                            # one of SLOW_TESTS
     ("tests/test_grading_wire.py", {}, "unit", set()),              # a pure grading file
     ("tests/test_exercises.py", {}, "unit", set()),                 # reads notebooks only
     ("tests/test_exercises.py", {"fixtures": ["solution_records"]}, "grading", {"kernel"}),
@@ -150,3 +154,30 @@ def test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix(tmp_path):
 
 def test_stream_of_reads_windows_paths_too():
     assert tasks.stream_of("solutions\\01_single_pendulum.ipynb", {"kernel"}) == "grading"
+
+
+def _test_functions():
+    """{file name: names of its module-level test functions}, read with ast (nothing collected)."""
+    import ast
+
+    found = {}
+    for path in (ROOT / "tests").glob("test_*.py"):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        found[path.name] = {n.name for n in tree.body if isinstance(n, ast.FunctionDef)
+                            and n.name.startswith("test")}
+    return found
+
+
+def test_each_slow_test_pattern_names_tests_that_exist():
+    """A renamed test must not leave the quick tier silently (its pattern would match nothing)."""
+    functions = _test_functions()
+    for pattern in root_conftest.SLOW_TESTS:
+        hits = [f"{name}::{fn}" for name, fns in functions.items() for fn in fns
+                if fnmatch(f"{name}::{fn}", pattern)]
+        assert hits, f"SLOW_TESTS pattern {pattern!r} in conftest.py names no test"
+
+
+def test_slow_tests_match_by_file_and_function_not_parameters():
+    assert root_conftest.is_slow_test("test_control.py", "test_swing_up_from_hanging[0.0004]")
+    assert not root_conftest.is_slow_test("test_control.py", "test_lqr_gain")
+    assert not root_conftest.is_slow_test("test_other.py", "test_swing_up_from_hanging")
