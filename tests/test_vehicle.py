@@ -217,3 +217,19 @@ def test_vehicle_mistakes_are_diagnosed_in_the_wheel_loads(car):
     assert wrong.status == "fail" and "roll centre h_r is taken for the roll arm" in wrong.diagnosis
     wrong = cl.check.output(Fz.subs(t_w, t_w / 2), car, name="Fz_fl")
     assert wrong.status == "fail" and "half the track" in wrong.diagnosis
+
+
+def test_the_drawing_is_the_front_axle_seen_from_behind(car):
+    """Issue 20: the cross-section was the view from the front (the front-left contact on the
+    page's right) under a title saying "from behind", and G was joined to P_fl by a link."""
+    from course_lib.viz.drawing import drawing
+
+    d = drawing(car)
+    p = car.parameter_values()
+    rolled = d.positions(np.array([0.0, 0.0, 0.1]), p)    # positive roll: G to the right
+    assert rolled["P_fl"][0] < 0 < rolled["P_fr"][0]      # the left wheel on the page's left
+    assert rolled["G"][0] > 0 and rolled["G"][1] > rolled["R"][1] > rolled["O"][1] > 0
+    assert np.isclose(rolled["G"][0], car.defaults()["h_g"] * np.sin(0.1))
+    links = {frozenset(s) for s in d.segments}
+    assert frozenset(("G", "P_fl")) not in links
+    assert links == {frozenset(s) for s in (("P_fl", "O"), ("O", "P_fr"), ("O", "R"), ("R", "G"))}

@@ -225,6 +225,11 @@ class Model:
         return self._derived("points", {})
 
     @property
+    def segments(self):
+        """The pairs of :attr:`points` drawn as links; None: consecutive points (a chain)."""
+        return self._derived("segments", None)
+
+    @property
     def outputs(self) -> dict:
         """Declared outputs: expressions in q, q', q'', r, t and the parameters (e.g. pivot force)."""
         return self._derived("outputs", {})

@@ -295,7 +295,8 @@ def vehicle(*, tyres: str = "linear") -> Model:
     """
     v = _Vehicle(tyres)
     derived = dict(kinetic_energy=lambda: _energy(v)[0], potential_energy=lambda: _energy(v)[1],
-                   points=lambda: _points(v), outputs=lambda: _outputs(v), mechanics=v)
+                   points=lambda: _points(v), outputs=lambda: _outputs(v), mechanics=v,
+                   segments=[("P_fl", "O"), ("O", "P_fr"), ("O", "R"), ("R", "G")])
     return Model(name=f"vehicle in a turn ({tyres} tyres)", system=v.system,
                  parameters=v.params, inputs=v.delta, builder=vehicle,
                  options=dict(tyres=tyres), gravity=v.P["g"], derived=derived, topology=("vehicle",),
@@ -318,12 +319,14 @@ def _energy(v):
 
 
 def _points(v):
-    # drawn in the vehicle's cross-section (y, z): roll centre, centre of mass, contact points
+    # the front axle's cross-section seen from behind (the page's x is the vehicle's right,
+    # -B.y; its y the height): the unsprung mass (O and the front contacts), the roll centre R
+    # and the centre of mass G; drawn as the segments of the model
     pts = {}
     for name, pt in (("O", v.O), ("R", v.R), ("G", v.G), ("P_fl", v.contact["fl"]),
                      ("P_fr", v.contact["fr"])):
         r = pt.pos_from(v.O)
-        pts[name] = (r.dot(v.B.y), r.dot(v.B.z) + v.P["h_u"])
+        pts[name] = (-r.dot(v.B.y), r.dot(v.B.z) + v.P["h_u"])
     return pts
 
 

@@ -49,7 +49,8 @@ class Drawing:
     model : course_lib.models.Model
         A model whose points have two (x, y) or three (x, y, z) coordinates.
     segments : sequence of (str, str), optional
-        Which points are joined by a link; default: consecutive points in the model's order.
+        Which points are joined by a link; default: the model's ``segments``, else consecutive
+        points in the model's order.
     plane : {"xy", "xz", "yz"}
         The inertial plane the points are projected on (spatial models); "xy" for planar ones.
 
@@ -86,7 +87,7 @@ class Drawing:
         self.model = model
         self.plane = plane
         self.names = list(points)
-        self.segments = _segments(self.names, segments)
+        self.segments = _segments(self.names, model.segments if segments is None else segments)
         q = [to_plain(qi) for qi in model.q]
         p = [par.symbol for par in model.parameters]
         exprs = [to_plain(sp.sympify(points[name][k])) for name in self.names for k in axes]

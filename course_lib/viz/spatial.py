@@ -43,7 +43,8 @@ class Spatial:
     model : course_lib.models.Model
         A model whose points have three coordinates (x, y, z) in the inertial frame.
     segments : sequence of (str, str), optional
-        Which points a link joins; default: consecutive points in the model's order.
+        Which points a link joins; default: the model's ``segments``, else consecutive points
+        in the model's order.
 
     Attributes
     ----------
@@ -72,7 +73,7 @@ class Spatial:
                              "with cl.viz.sketch or cl.viz.animate.")
         self.model = model
         self.names = list(points)
-        self.segments = _segments(self.names, segments)
+        self.segments = _segments(self.names, model.segments if segments is None else segments)
         q = [to_plain(qi) for qi in model.q]
         p = [par.symbol for par in model.parameters]
         exprs = [to_plain(sp.sympify(c)) for name in self.names for c in points[name]]
