@@ -583,3 +583,12 @@ def test_reduced_form_is_finite_where_the_coupler_is_horizontal(case):
     assert got[0] == pytest.approx(M_r, rel=1e-9)
     assert got[1] == pytest.approx(f_r, rel=1e-6, abs=1e-9)
     np.testing.assert_allclose(got[2:], u_dep, rtol=1e-9, atol=1e-12)
+
+
+def test_the_drawing_shows_the_coupler_side_whose_angle_is_theta2():
+    """Issue 20: the stage 03 figure drew A-P-B but not the side A-B that theta2 measures."""
+    from course_lib.viz.drawing import drawing
+
+    links = {frozenset(s) for s in drawing(cl.four_bar()).segments}
+    assert frozenset(("A", "B")) in links
+    assert {frozenset(("O", "A")), frozenset(("B", "O4"))} <= links       # crank and rocker

@@ -263,3 +263,32 @@ def test_velocity_at_a_toggle_is_refused():
     pos = fb.position(geo, fb.toggle_positions(geo)[-1], branch="open")
     with pytest.raises(AssemblyError, match="toggle position"):
         fb.velocity(geo, pos, 1.0)
+
+
+@pytest.mark.parametrize("lengths, words", [
+    ((0.30, 0.10, 0.35, 0.25), "the crank turns fully"),
+    ((0.30, 0.40, 0.30, 0.25), "crank between -103 and +103 deg"),       # the triple rocker
+    ((0.30, 0.25, 0.50, 0.10), "crank beyond +-"),
+    ((0.30, 0.25, 0.35, 0.10), "crank between +53 and +109 deg, or between -109 and -53 deg"),
+])
+def test_crank_sweeps_are_contiguous_and_cover_the_range(lengths, words):
+    """Issue 20: the explorer joined two sweeps (0..hi and -hi..0) into one line and drew a
+    0.53 m chord through the triple rocker's coupler curve, and wrote "0..103 deg" for
+    -103..+103 deg."""
+    d, a, b, c = lengths
+    geo = fb.FourBarGeometry(ground=d, crank=a, coupler=b, rocker=c, coupler_point=(0.15, 0.05))
+    lo, hi = fb.crank_range(geo)
+    assert fb.crank_range_text(geo).startswith(words)
+    sweeps = fb.crank_sweeps(geo)
+    for sweep in sweeps:
+        wrapped = np.abs(np.angle(np.exp(1j * sweep)))
+        assert np.all(wrapped >= lo - 1e-12) and np.all(wrapped <= hi + 1e-12)
+        assert np.max(np.abs(np.diff(sweep))) < 0.02                    # contiguous
+        for branch in ("open", "crossed"):
+            P = fb.position(geo, sweep, branch=branch).P
+            step = np.hypot(*np.diff(P, axis=0).T)
+            assert step.max() < 0.05 * (a + b + c + d)                  # no chord
+    covered = np.concatenate(sweeps)
+    reach = np.abs(np.angle(np.exp(1j * covered)))
+    assert reach.min() == pytest.approx(lo, abs=0.02) and reach.max() == pytest.approx(hi, abs=0.02)
+    assert np.any(np.sin(covered) > 0.1) and np.any(np.sin(covered) < -0.1)   # both signs

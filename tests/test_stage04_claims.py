@@ -108,9 +108,10 @@ def test_the_widget_says_parallel_at_the_singular_angle_and_regular_before(rrr):
     assert ex.singularity.tolerance == pytest.approx(pct / 100)
     ex.controls["phi"].value = round(pd.singular_rotation(cl.models.parallel.geometry(rrr)), 3)
     assert ex.singularity.kind == "parallel"
+    assert ex.message.startswith("parallel singularity")   # issue 20: it once read "regular"
     assert abs(ex.controls["phi"].value - phi) < 0.01
     ex.controls["phi"].value = phi + 0.2
-    assert ex.singularity.kind == "none"
+    assert ex.singularity.kind == "none" and ex.message.startswith("regular")
 
 
 def test_tracking_stays_within_the_stated_error_of_the_circle(rrr, dyn):

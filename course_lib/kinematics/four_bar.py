@@ -45,7 +45,7 @@ import numpy as np
 
 __all__ = ["FourBarGeometry", "GrashofType", "FourBarPosition", "FourBarVelocity",
            "FourBarAcceleration", "DeadCentres", "AssemblyError", "BRANCHES", "grashof", "branch_sign",
-           "crank_range", "position", "velocity", "acceleration", "loop_closure",
+           "crank_range", "crank_sweeps", "crank_range_text", "position", "velocity", "acceleration", "loop_closure",
            "constraint_jacobian", "transmission_angle", "transmission_range", "toggle_positions", "dead_centres",
            "initial_state"]
 
@@ -220,6 +220,48 @@ def crank_range(geometry: FourBarGeometry) -> tuple[float, float]:
     lo = 0.0 if cos_lo >= 1 else float(np.arccos(cos_lo))
     hi = float(np.pi) if cos_hi <= -1 else float(np.arccos(cos_hi))
     return lo, hi
+
+
+def crank_sweeps(geometry: FourBarGeometry, n: int = 200) -> list:
+    """The crank angles the loop closes at, as contiguous sweeps (rad), for drawing a curve.
+
+    :func:`crank_range` gives ``lo <= |theta1| <= hi``: one sweep through 0 and pi for a full
+    turn, one through 0 (``-hi..hi``) when ``lo = 0``, one through pi (``lo..2 pi - lo``) when
+    ``hi = pi``, and two apart (``lo..hi`` and ``-hi..-lo``) otherwise. Plot each sweep as its
+    own line: joining them draws a chord the coupler never travels.
+
+    Examples
+    --------
+    >>> triple = FourBarGeometry(ground=0.30, crank=0.40, coupler=0.30, rocker=0.25)
+    >>> [(round(float(s[0]), 3), round(float(s[-1]), 3)) for s in crank_sweeps(triple)]
+    [(-1.791, 1.791)]
+    """
+    lo, hi = crank_range(geometry)
+    if lo == 0.0:
+        return [np.linspace(-hi, hi, 2 * n)]
+    if hi == np.pi:
+        return [np.linspace(lo, 2 * np.pi - lo, 2 * n)]
+    return [np.linspace(lo, hi, n), np.linspace(-hi, -lo, n)]
+
+
+def crank_range_text(geometry: FourBarGeometry) -> str:
+    """Where the crank can go, in words and degrees (signed: the range is symmetric about 0).
+
+    Examples
+    --------
+    >>> crank_range_text(FourBarGeometry(ground=0.30, crank=0.10, coupler=0.35, rocker=0.25))
+    'the crank turns fully'
+    >>> crank_range_text(FourBarGeometry(ground=0.30, crank=0.40, coupler=0.30, rocker=0.25))
+    'crank between -103 and +103 deg'
+    """
+    lo, hi = (round(float(np.degrees(a))) for a in crank_range(geometry))
+    if lo == 0 and hi == 180:
+        return "the crank turns fully"
+    if lo == 0:
+        return f"crank between -{hi} and +{hi} deg"
+    if hi == 180:
+        return f"crank beyond +-{lo} deg (through 180 deg)"
+    return f"crank between +{lo} and +{hi} deg, or between -{hi} and -{lo} deg"
 
 
 # --- position -----------------------------------------------------------------------------------

@@ -222,8 +222,10 @@ def four_bar(*, gravity: str = "in-plane", friction: bool = False, torque: bool 
         out["phi_x"], out["phi_y"] = phi
         return out
 
+    # the links as drawn: crank, the coupler A-B with its coupler point P as a triangle, rocker
+    segments = [("O", "A"), ("A", "B"), ("A", "P"), ("P", "B"), ("B", "O4")]
     derived = dict(kinetic_energy=kinetic_energy, potential_energy=potential_energy,
-                   points=points, outputs=outputs)
+                   points=points, outputs=outputs, segments=segments)
     model = Model(name=f"four-bar linkage (gravity {gravity})", system=system,
                  parameters=tuple(params), inputs=tuple(inputs), builder=four_bar,
                  options=dict(gravity=gravity, friction=friction, torque=torque),

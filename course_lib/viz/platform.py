@@ -89,10 +89,21 @@ def _axes(fig, g, title=None):
     return ax
 
 
-def _status(g, pose, q):
-    s = _kin.singularity(g, pose, q)
-    return (f"{s.kind} singularity" if s.kind != "none" else "regular") + \
+#: A pose whose singularity measure is below this is drawn as at or near that singularity: a
+#: slider or a trajectory's sample rarely lands on the singular pose itself.
+NEAR = 1e-2
+
+
+def _singularity(g, pose, q):
+    """The singularity of the pose and the words every picture of this module writes for it (one
+    classification: the indicator's colour and its text cannot disagree)."""
+    s = _kin.singularity(g, pose, q, tol=NEAR)
+    return s, (f"{s.kind} singularity" if s.kind != "none" else "regular") + \
         f"   det A = {s.det_A:+.3g}   parallel measure {s.parallel_measure:.3f}"
+
+
+def _status(g, pose, q):
+    return _singularity(g, pose, q)[1]
 
 
 def draw_platform(platform, pose=(0.0, 0.0, 0.0), *, mode=(1, 1, 1), ax=None, status=True,
@@ -218,9 +229,8 @@ class PoseExplorer(widgets.VBox):
     --------
     >>> import course_lib as cl
     >>> ex = PoseExplorer(cl.models.three_rrr())
-    >>> ex.controls["phi"].value = -0.505
-    >>> ex.singularity.kind
-    'parallel'
+    >>> ex.singularity.kind, ex.message.split()[0]      # the colour and the words agree
+    ('none', 'regular')
     >>> ex.controls["x"].value = 0.5
     >>> ex.message.startswith("unreachable")
     True
@@ -263,8 +273,7 @@ class PoseExplorer(widgets.VBox):
             self.message = f"unreachable: {err}"
             self.readout.value = f"<b style='color:#b00'>{self.message}</b>"
             return
-        self.singularity = _kin.singularity(self.g, pose, q, tol=1e-2)
-        self.message = _status(self.g, pose, q)
+        self.singularity, self.message = _singularity(self.g, pose, q)
         self.artists.update(pose, q, self.mode, self.message)
         color = "#080" if self.singularity.kind == "none" else "#b00"
         self.readout.value = f"<b style='color:{color}'>{self.message}</b>"
