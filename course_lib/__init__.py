@@ -10,6 +10,10 @@ from .models import (double_pendulum, four_bar, furuta_pendulum, pendulum_chain,
 from .simulate import SimulationError, SimulationResult, simulate
 from .statespace import StateSpace, statespace
 from .symbols import to_dynamic, to_plain
+from . import families as _families
+from .check import vehicle as _old_door_check_vehicle  # noqa: F401 - cl.check.vehicle (stage 07)
+
+_families.register_all()   # each family adds its kinds, quantities, mistakes to the core's tables
 
 __version__ = "0.1.0"
 __all__ = ["check", "codegen", "models", "roundoff", "viz", "notebooks", "linear", "linearize", "EOM", "lagrange",

@@ -291,7 +291,9 @@ class DAEResult:
     message: str
 
 
-def _plain_layout(dae):
+def plain_layout(dae):
+    """``((q, qd, a, z, r), E)``: the equations of ``dae`` in plain real symbols, one tuple per
+    kind (coordinates, rates, accelerations, unknowns, inputs), in the order of ``dae``."""
     n, nz = len(dae.q), len(dae.unknowns)
     q = sp.symbols(f"q0:{n}", real=True)
     qd = sp.symbols(f"qd0:{n}", real=True)
@@ -340,7 +342,7 @@ def solve_dae(dae: DAESystem, x0, t_span, *, inputs=None, p=None, t_eval=None, r
         import casadi as ca
     except ImportError:
         raise ImportError("solve_dae needs casadi (SUNDIALS IDAS): pip install casadi") from None
-    (q, qd, a, z, r), E = _plain_layout(dae)
+    (q, qd, a, z, r), E = plain_layout(dae)
     params = list(dae.parameters)
     n, nz = len(q), len(z)
     x0 = np.asarray(x0, dtype=float).ravel()
@@ -395,7 +397,7 @@ def naive_explicit(dae: DAESystem, x0, t_span, *, inputs=None, p=None):
     there is no ``w' = M^{-1} F`` to hand to ``solve_ivp``. Raises :class:`DAEError` saying so
     (the cure: :func:`reduce` first, or a DAE solver, :func:`solve_dae`).
     """
-    (q, qd, a, z, r), E = _plain_layout(dae)
+    (q, qd, a, z, r), E = plain_layout(dae)
     n = len(q)
     w_dot = list(a) + list(sp.symbols(f"zd0:{len(z)}", real=True))
     # the residual written as M w' - F, w' = [q', q'', z']: the kinematics q' = qd on top

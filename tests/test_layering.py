@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "course_lib"
 
 #: The floors, lowest first: (name, module prefixes). A prefix covers the module and its
-#: submodules; the longest prefix decides. ``course_lib`` (the package's face) is its own key.
+#: submodules; the longest prefix decides. ``pkg.__init__`` stands for the package module alone.
 FLOORS = (
     ("foundation", ("course_lib.symbols", "course_lib.roundoff", "course_lib._fastimport",
                     "course_lib.stepping")),
@@ -41,7 +41,8 @@ FLOORS = (
                   "course_lib.realtime")),
     ("viz", ("course_lib.viz",)),
     ("check", ("course_lib.check",)),
-    # the families: today still spread over models/, kinematics/, check/, viz/ and the top
+    # the families, and the modules of families still spread over models/, kinematics/, check/,
+    # viz/ and the top; the old doors (re-exports) of the moved ones stand here too
     ("family", ("course_lib.families",
                 "course_lib.models.pendulum", "course_lib.models.furuta",
                 "course_lib.models.four_bar", "course_lib.models.parallel",
@@ -56,10 +57,10 @@ FLOORS = (
                 "course_lib.check.platform_dynamics", "course_lib.check.vehicle",
                 "course_lib.viz.platform")),
     # what lists every family: the model list, the catalogue, the mistakes' aggregator
-    ("registry", ("course_lib.models", "course_lib.models.catalogue",
-                  "course_lib.models.mutations", "course_lib.families.__init__")),
+    ("registry", ("course_lib.models.__init__", "course_lib.models.catalogue",
+                  "course_lib.models.mutations.__init__", "course_lib.families.__init__")),
     ("grading", ("course_lib.grading", "course_lib.notebooks", "course_lib.release")),
-    ("face", ("course_lib", "course_lib.cli")),
+    ("face", ("course_lib.__init__", "course_lib.cli")),
 )
 
 # (importer, imported): why it is there -- the step of issue 22 that removes it.
@@ -74,14 +75,15 @@ KNOWN_UPWARD = {
         "platform kinds wired in by hand: platforms family register() (platforms step)",
     ("course_lib.check.kinds", "course_lib.check.platform_dynamics"):
         "platform kinds wired in by hand: platforms family register() (platforms step)",
-    ("course_lib.check.kinds", "course_lib.check.vehicle"):
-        "vehicle quantities wired in by hand: vehicle family register() (vehicle step)",
     ("course_lib.check.derived", "course_lib.models.mutations"):
         "mistakes through the aggregator: read the provider table (registry step)",
     ("course_lib.check.diagnose", "course_lib.models.mutations"):
         "mistakes through the aggregator: read the provider table (registry step)",
     ("course_lib.check.dynamics", "course_lib.models.mutations"):
         "mistakes through the aggregator: read the provider table (registry step)",
+    ("course_lib.families.vehicle", "course_lib.models.mutations"):
+        "register_provider lives in the aggregator, which still imports the other providers "
+        "(registry step: the provider table drops to the model floor)",
     ("course_lib.check.poles", "course_lib.models.mutations"):
         "mistakes through the aggregator: read the provider table (registry step)",
     ("course_lib.check.reference", "course_lib.models.mutations"):
@@ -113,10 +115,6 @@ KNOWN_PRIVATE = {
     ("course_lib.check.platform_dynamics", "course_lib.check.platform",
      "_begin _choice _joint_names _kin _platform_model _program _run"):
         "the platform judges' common steps: one module of families/platforms (platforms step)",
-    ("course_lib.check.vehicle", "course_lib.models.vehicle", "_Vehicle"):
-        "the vehicle's mechanics object: public inside families/vehicle (vehicle step)",
-    ("course_lib.check.vehicle", "course_lib.dae", "_plain_layout"):
-        "the DAE's plain layout: public in dae (vehicle step)",
     ("course_lib.codegen.adaptive", "course_lib.simulate", "_check_span _check_t_eval"):
         "time-span checks: public in stepping (codegen step)",
     ("course_lib.codegen.export", "course_lib.codegen", "_Prepared _as_eom"):
@@ -239,9 +237,11 @@ def floor_of(module: str, floors=FLOORS):
     best = None
     for index, (name, prefixes) in enumerate(floors):
         for prefix in prefixes:
-            if prefix == "course_lib" and module != "course_lib":
-                continue   # the face is the package's __init__ alone
-            if module == prefix or module.startswith(prefix + "."):
+            if prefix.endswith(".__init__"):
+                covers = module == prefix[:-len(".__init__")]
+            else:
+                covers = module == prefix or module.startswith(prefix + ".")
+            if covers:
                 if best is None or len(prefix) > best[0]:
                     best = (len(prefix), index, name)
     return None if best is None else best[1:]
@@ -397,7 +397,7 @@ def synthetic(tmp_path):
         (pkg / name).write_text(text, encoding="utf-8")
     modules = package_modules(pkg, tmp_path)
     floors = (("low", ("pkg.low", "pkg._impl", "pkg.sub")), ("high", ("pkg.high",)),
-              ("face", ("pkg",)))
+              ("face", ("pkg.__init__",)))
     return modules, imports(modules), floors
 
 

@@ -719,5 +719,3 @@ def _public(kind):
 #: The public check functions, by name (``cl.check.mass_matrix``, ...).
 PUBLIC = {name: _public(kind) for name, kind in KINDS.items() if kind.needs_model}
 globals().update(PUBLIC)
-
-from . import vehicle as _vehicle_quantities  # noqa: E402,F401  (stage 07: QUANTITIES entries)

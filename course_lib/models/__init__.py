@@ -8,6 +8,8 @@ from .four_bar import four_bar
 from .furuta import furuta_pendulum
 from .parallel import three_prr, three_rpr, three_rrr
 from .pendulum import double_pendulum, pendulum_chain, single_pendulum
+# through the old door models/vehicle.py, loaded here first: a later `from
+# course_lib.models.vehicle import ...` then leaves the name `vehicle` the function
 from .vehicle import vehicle, vehicle_dae
 
 __all__ = ["Model", "Parameter", "UnknownParameterError", "single_pendulum", "double_pendulum",

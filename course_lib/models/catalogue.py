@@ -37,7 +37,7 @@ from .four_bar import four_bar
 from .furuta import furuta_pendulum
 from .parallel import three_prr, three_rpr, three_rrr
 from .pendulum import double_pendulum, pendulum_chain, single_pendulum
-from .vehicle import vehicle
+from ..families.vehicle import vehicle
 
 __all__ = ["Entry", "CATALOGUE", "TAGS", "ids"]
 

@@ -57,16 +57,17 @@ from .core import (
 )
 from .spatial import spatial_mutations
 from .parallel_platform import FAMILIES, platform_mutations
-from .vehicle import FAMILIES as _VEHICLE, vehicle_mutations
 
-__all__ = ["Mutation", "catalogue", "combine", "providers", "KINDS", "PROVIDERS"]
+__all__ = ["Mutation", "catalogue", "combine", "providers", "register_provider", "KINDS",
+           "PROVIDERS"]
 
 #: Who contributes which mistakes. ``core`` applies to every model (gravity, signs, inputs,
 #: friction, the Coriolis terms, the factor 1/2 of T, trigonometry, small angles, the order of
 #: the coordinates, a body's inertia or weight forgotten); the others only to the models whose
 #: ``Model.topology`` names them, because their stories are told in the terms of that topology
 #: (joints in series, a link's end, relative angles). A model that declares none of them gets the
-#: core mistakes and otherwise the entry-level message, never another topology's story.
+#: core mistakes and otherwise the entry-level message, never another topology's story. The
+#: families of ``course_lib/families/`` add theirs with :func:`register_provider`.
 PROVIDERS = {
     "core": {"about": "any mechanism", "families": ()},
     "serial_chain": {
@@ -83,9 +84,22 @@ PROVIDERS = {
     "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
                     "families": CLOSED_LOOP_FAMILIES},
     "parallel_platform": {"about": "a platform carried by several legs", "families": FAMILIES},
-    "vehicle": {"about": "wheeled vehicles (nonholonomic constraints)", "families": _VEHICLE},
 }
 _PROVIDER_OF = {family: name for name, entry in PROVIDERS.items() for family in entry["families"]}
+#: provider -> its function ``model -> [Mutation, ...]``, for the providers registered by a family
+_REGISTERED = {}
+
+
+def register_provider(name, *, about, families, mistakes) -> None:
+    """Add a family's provider of mistakes (the ``register()`` protocol of docs/LAYOUT.md).
+
+    ``families`` are the keys of its mistakes (without ``[i]``), ``mistakes(model)`` returns
+    them for a model whose ``topology`` names ``name``; they follow the built-in providers' in
+    :func:`catalogue`, in the order of registration. Registering again replaces the entry.
+    """
+    PROVIDERS[name] = {"about": about, "families": tuple(families)}
+    _PROVIDER_OF.update({family: name for family in families})
+    _REGISTERED[name] = mistakes
 
 
 def _provider_of(key):
@@ -153,8 +167,9 @@ def catalogue(model) -> tuple:
     out += platform_mutations(W, model)
     if "closed_loop" in active:
         out += closed_loop_mutations(model, W)
-    if "vehicle" in active:
-        out += vehicle_mutations(model)
+    for name, mistakes in _REGISTERED.items():
+        if name in active:
+            out += mistakes(model)
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)
