@@ -54,6 +54,8 @@ SLOW_TESTS = (
     "test_stage0[3-7]_as_seen.py::test_corpus_is_large_enough",
     "test_graded_as_seen.py::test_corpus_is_large_enough",
     "test_stage06_claims.py::test_swing_up_stalls_near_the_stated_angle_*",
+    "test_stage06_claims.py::test_the_gain_grid_as_stated",
+    "test_control.py::test_the_batch_grid_equals_solve_ivp_pair_by_pair",
     "test_stage03_claims.py::test_the_computed_torque_reproduces_the_crank_motion",
     "test_stage03_claims.py::test_drift_and_its_cure",
     "test_stage03_claims.py::test_each_route_to_the_torque_*",

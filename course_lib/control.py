@@ -7,7 +7,9 @@ does not have: the plant with the motor current as an optional extra state (:fun
 performance functional evaluated on a simulated response (:func:`cost`), the input-output
 linearization of one coordinate derived symbolically from the model's ``M u' = forcing``
 (:func:`feedback_linearization`), a cascade on it, the energy-based swing-up of Astrom and
-Furuta, and the sensitivity of the required input to a parameter (:func:`input_sensitivity`).
+Furuta, the sensitivity of the required input to a parameter (:func:`input_sensitivity`), and
+the performance functional over a grid of the pendulum's gains (:func:`performance_grid`, with
+the reason it integrates by hand in its docstring).
 
 Every controller is a small frozen dataclass that is also a callable ``r(t, x)``, so it goes
 straight into ``cl.simulate(model, x0, t_span, inputs=controller)`` (or
@@ -35,7 +37,8 @@ from .symbols import to_plain
 
 __all__ = ["Plant", "plant", "StateFeedback", "lqr", "place", "cost", "Controllability",
            "controllability", "IOLinearization", "feedback_linearization", "FeedbackLinearizing",
-           "Cascade", "SwingUp", "Sensitivity", "input_sensitivity", "ControlError"]
+           "Cascade", "SwingUp", "Sensitivity", "input_sensitivity", "GainGrid",
+           "performance_grid", "ControlError"]
 
 
 class ControlError(ValueError):
@@ -623,3 +626,164 @@ def input_sensitivity(model, parameter="m2", *, p=None) -> Sensitivity:
             + [s.symbol for s in model.parameters])
     fns = tuple(sp.lambdify(syms, e, "math") for e in (required, derivative))
     return Sensitivity(parameter, required, derivative, pl, fns)
+
+
+# --- the performance functional over a grid of the pendulum's gains ----------------------------
+@dataclass(frozen=True)
+class GainGrid:
+    """The performance functional ``1/J`` of a controller over a grid of two gains.
+
+    Attributes
+    ----------
+    law : str
+        ``"lqr"`` or ``"cascade"``.
+    kp, kd : ndarray
+        The gains of the grid (columns, rows): the pendulum's proportional and derivative gains.
+    nominal : tuple of float
+        The design's own ``(kp, kd)``.
+    performance : ndarray, ``(len(kd), len(kp))``
+        ``1/J``; NaN where the closed loop did not hold the pendulum.
+    held : ndarray of bool, same shape
+        Within 90 degrees of upright throughout and back within 0.05 rad, at rest, at the end.
+    seconds : float
+        Wall time of the grid.
+    """
+
+    law: str
+    kp: np.ndarray
+    kd: np.ndarray
+    nominal: tuple
+    performance: np.ndarray
+    held: np.ndarray
+    seconds: float
+
+    @property
+    def fraction_held(self) -> float:
+        """The share of the grid's gain pairs that hold the pendulum."""
+        return float(self.held.mean())
+
+
+def _batch_dynamics(pl):
+    """``qdd(x, r)`` of the plant over a batch of states ``x`` (N, 4) and inputs ``r`` (N,)."""
+    from .codegen import _as_eom
+    _, eom = _as_eom(pl.model)
+    states = [sp.Symbol(s) for s in pl.state_names]
+    params = [s.symbol for s in pl.model.parameters]
+    r = eom.inputs[0]
+    rs = sp.Symbol("r_in")
+    M = to_plain(sp.Matrix(eom.mass_matrix))
+    F = to_plain(sp.Matrix(eom.forcing).subs(r, rs))
+    m_of = sp.lambdify(states + params, [M[0, 0], M[0, 1], M[1, 1]], "numpy", cse=True)
+    f_of = sp.lambdify(states + [rs] + params, [F[0], F[1]], "numpy", cse=True)
+
+    def qdd(x, u):
+        a, b, d = (np.broadcast_to(v, u.shape) for v in m_of(*x.T, *pl.p))
+        f0, f1 = (np.broadcast_to(v, u.shape) for v in f_of(*x.T, u, *pl.p))
+        det = a * d - b * b
+        return np.stack([(d * f0 - b * f1) / det, (a * f1 - b * f0) / det], axis=1)
+    return qdd
+
+
+def performance_grid(plant_, controller, kp, kd, *, x0, T=5.0, dt=1e-3, Q, R,
+                     limit=10.0) -> GainGrid:
+    """``1/J``, ``J = int_0^T (x-x_up)'Q(x-x_up) + u'R u dt``, over a grid of the pendulum's gains.
+
+    ``controller`` is the design whose pendulum gains the grid varies, the arm's kept: a
+    :class:`StateFeedback` about upright (the grid replaces ``K[1]``, ``K[3]``, the pendulum's
+    angle and rate gains, in V/rad and V s/rad) or a :class:`Cascade` (the grid replaces the
+    inner loop's ``v = -kp e - kd e'``, in 1/s^2 and 1/s; the outer loop on the arm is kept).
+    Every pair of ``kp`` x ``kd`` starts from ``x0`` on ``plant_`` (a :class:`Plant` of a
+    two-angle model with one input, the Furuta pendulum) and is simulated for ``T`` s with the
+    input clipped to ``+-limit``.
+
+    Written here, not with :func:`scipy.integrate.solve_ivp`: the grid is hundreds of independent
+    closed loops, which solve_ivp integrates one at a time (about a minute for 30 x 30); this
+    integrates them together, as one NumPy batch, with the classical fixed-step Runge-Kutta
+    method at ``dt`` (1 ms, well below the closed loops' time constants). On sample pairs that
+    hold and that do not, tests/test_control.py finds the same verdict as solve_ivp at rtol 1e-10
+    and ``1/J`` within 0.1 % (the clipped input's kinks cost the fixed step its order there).
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> pl = cl.control.plant(cl.furuta_pendulum())
+    >>> hold = cl.control.lqr(pl.linearize({"theta2": np.pi}), np.diag([5, 10, 0.1, 0.1]), [[1]])
+    >>> grid = cl.control.performance_grid(pl, hold, [20.0, 42.6], [3.0],
+    ...                                    x0=[0, np.pi + 0.1, 0, 0], T=3.0,
+    ...                                    Q=np.diag([0.25, 4, 0.01, 1]), R=[[0.2]])
+    >>> grid.performance.shape, grid.held.tolist()     # 20 V/rad on the angle is too little
+    ((1, 2), [[False, True]])
+    """
+    import time
+
+    start = time.perf_counter()
+    if not isinstance(plant_, Plant) or plant_.n_states != 4 or plant_.electrical is not None:
+        raise ControlError("performance_grid needs the Plant of a model with two angles and one "
+                           "input, without the motor current as a state: "
+                           "cl.control.plant(cl.furuta_pendulum()).")
+    KP, KD = np.meshgrid(np.asarray(kp, float), np.asarray(kd, float))
+    kp_all, kd_all = KP.ravel(), KD.ravel()
+    if isinstance(controller, StateFeedback):
+        law_name, x_up = "lqr", np.asarray(controller.x0, float)
+        K = np.tile(np.asarray(controller.K, float).reshape(1, -1), (kp_all.size, 1))
+        nominal = (float(K[0, 1]), float(K[0, 3]))
+        K[:, 1], K[:, 3] = kp_all, kd_all
+
+        def law(x):
+            dx = x - x_up
+            dx[:, :2] = _wrap(dx[:, :2])
+            return -np.einsum("ni,ni->n", K, dx)
+    elif isinstance(controller, Cascade):
+        law_name, inner = "cascade", controller.inner
+        x_up = np.array([0.0, inner.target, 0.0, 0.0])
+        nominal = (inner.omega**2, 2 * inner.zeta * inner.omega)
+        syms = ([sp.Symbol(s) for s in plant_.state_names]
+                + [s.symbol for s in plant_.model.parameters])
+        alpha, beta = (sp.lambdify(syms, e, "numpy", cse=True)
+                       for e in (inner.io.alpha, inner.io.beta))
+        c, wo, zo, tilt = controller.c, controller.omega, controller.zeta, controller.max_tilt
+
+        def law(x):
+            delta = np.clip(-(wo**2 * x[:, 0] + 2 * zo * wo * x[:, 2]) / c, -tilt, tilt)
+            e = _wrap(x[:, 1] - inner.target - delta)
+            v = -kp_all * e - kd_all * x[:, 3]
+            a, b = alpha(*x.T, *plant_.p), beta(*x.T, *plant_.p)
+            return (v - a) / np.where(np.abs(b) < 1e-12, np.nan, b)
+    else:
+        raise ControlError(f"performance_grid varies the pendulum gains of a StateFeedback "
+                           f"(cl.control.lqr about upright) or of a Cascade, got "
+                           f"{type(controller).__name__}.")
+    qdd = _batch_dynamics(plant_)
+    n, steps = kp_all.size, int(round(T / dt))
+    x = np.tile(np.asarray(x0, float), (n, 1))
+    weights, r_weight = np.diag(np.asarray(Q, float)), float(np.atleast_2d(R)[0, 0])
+
+    def integrand(x, u):
+        dx = x - x_up
+        dx[:, :2] = _wrap(dx[:, :2])
+        return dx**2 @ weights + r_weight * u**2
+
+    def rhs(x):
+        u = np.clip(law(x), -limit, limit) if limit is not None else law(x)
+        return np.concatenate([x[:, 2:], qdd(x, u)], axis=1), u
+
+    J = np.zeros(n)
+    held = np.ones(n, dtype=bool)
+    with np.errstate(all="ignore"):
+        k1, u = rhs(x)
+        for _ in range(steps):
+            g0 = integrand(x, u)
+            k2, _ = rhs(x + 0.5 * dt * k1)
+            k3, _ = rhs(x + 0.5 * dt * k2)
+            k4, _ = rhs(x + dt * k3)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            k1, u = rhs(x)
+            J += 0.5 * dt * (g0 + integrand(x, u))        # the trapezoidal rule on the samples
+            held &= np.abs(_wrap(x[:, 1] - x_up[1])) < np.pi / 2
+        at_rest = (np.abs(_wrap(x[:, 1] - x_up[1])) < 0.05) & (np.abs(x[:, 3]) < 0.5)
+        held &= at_rest & np.isfinite(J)
+        performance = np.where(held, 1.0 / J, np.nan)
+    shape = KP.shape
+    return GainGrid(law_name, np.asarray(kp, float), np.asarray(kd, float), nominal,
+                    performance.reshape(shape), held.reshape(shape),
+                    time.perf_counter() - start)

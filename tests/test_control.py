@@ -252,3 +252,78 @@ def test_lqr_on_the_plant_with_the_current_state_returns_upright():
     # Dropping the inductance barely changes the design: the electrical pole is ~700x faster.
     slow = C.lqr(plant(False).linearize(UP), Q, R)
     np.testing.assert_allclose(ctrl.K[0, :4], slow.K[0], rtol=0.02)
+
+
+# --- the performance functional over a gain grid (issue 20: the paper's Figure 15) ------------
+GRID_R1, GRID_R2 = np.diag([0.25, 4.0, 0.01, 1.0]), [[0.2]]
+
+
+@functools.cache
+def _grid_designs():
+    model = cl.furuta_pendulum()
+    pl = C.plant(model)
+    hold = C.lqr(pl.linearize({"theta2": np.pi}), np.diag([5.0, 10.0, 0.1, 0.1]), [[1.0]],
+                 limit=10.0)
+    cascade = C.Cascade.design(C.feedback_linearization(model), omega_inner=20.0,
+                               omega_outer=2.0, limit=10.0)
+    return pl, hold, cascade
+
+
+def _one_by_solve_ivp(pl, controller, kp, kd, x0, T=5.0):
+    """The same closed loop, built with the controllers' own classes and solve_ivp."""
+    from dataclasses import replace
+    if isinstance(controller, C.StateFeedback):
+        K = np.array(controller.K, float)
+        K[0, 1], K[0, 3] = kp, kd
+        ctrl = replace(controller, K=K)
+        x_up = np.asarray(controller.x0, float)
+    else:
+        # omega^2 = kp, 2 zeta omega = kd
+        omega = np.sqrt(kp)
+        inner = replace(controller.inner, omega=omega, zeta=kd / (2 * omega))
+        ctrl = replace(controller, inner=inner)
+        x_up = np.array([0.0, np.pi, 0.0, 0.0])
+    run = pl.simulate(x0, (0.0, T), ctrl, t_eval=np.linspace(0.0, T, 5001), rtol=1e-10,
+                      atol=1e-12)
+    if not run.success:
+        return np.nan, False
+    tilt = np.abs((run.x[:, 1] - x_up[1] + np.pi) % (2 * np.pi) - np.pi)
+    held = bool(tilt.max() < np.pi / 2 and tilt[-1] < 0.05 and abs(run.x[-1, 3]) < 0.5)
+    return 1.0 / C.cost(run, GRID_R1, GRID_R2, x0=x_up), held
+
+
+@pytest.mark.parametrize("law", ["lqr", "cascade"])
+def test_the_batch_grid_equals_solve_ivp_pair_by_pair(law):
+    """performance_grid integrates the grid by hand (fixed-step RK4 over a NumPy batch): each
+    pair's 1/J and held/not held as solve_ivp finds them with the controllers' own classes, on
+    pairs that hold and pairs that do not (the design's, too small, poorly damped)."""
+    pl, hold, cascade = _grid_designs()
+    ctrl = hold if law == "lqr" else cascade
+    kp0, kd0 = ((hold.K[0, 1], hold.K[0, 3]) if law == "lqr"
+                else (cascade.inner.omega**2, 2 * cascade.inner.omega))
+    scales = [0.3, 1.0, 2.5]
+    x0 = [0.0, np.pi + np.radians(10.0), 0.0, 0.0]
+    grid = C.performance_grid(pl, ctrl, kp0 * np.array(scales), kd0 * np.array([0.4, 1.0, 2.0]),
+                              x0=x0, Q=GRID_R1, R=GRID_R2)
+    assert grid.law == law and grid.nominal == pytest.approx((kp0, kd0))
+    both = set()
+    for i, sd in enumerate([0.4, 1.0, 2.0]):
+        for j, sp_ in enumerate(scales):
+            value, held = _one_by_solve_ivp(pl, ctrl, kp0 * sp_, kd0 * sd, x0)
+            assert grid.held[i, j] == held, (sp_, sd)
+            both.add(held)
+            if held:
+                assert grid.performance[i, j] == pytest.approx(value, rel=1e-3)   # docstring
+            else:
+                assert np.isnan(grid.performance[i, j])
+    assert both == {True, False}                      # the sample has both kinds of pair
+
+
+def test_the_grid_refuses_what_it_cannot_vary():
+    pl, hold, _ = _grid_designs()
+    with pytest.raises(C.ControlError, match="StateFeedback .* or of a Cascade"):
+        C.performance_grid(pl, lambda t, x: 0.0, [1.0], [1.0], x0=np.zeros(4), Q=GRID_R1,
+                           R=GRID_R2)
+    with pytest.raises(C.ControlError, match="two angles and one input"):
+        C.performance_grid(C.plant(cl.furuta_pendulum(inductance=True)), hold, [1.0], [1.0],
+                           x0=np.zeros(5), Q=GRID_R1, R=GRID_R2)

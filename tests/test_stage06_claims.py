@@ -185,3 +185,46 @@ def test_cost_of_the_response_equals_x0_p_x0_as_printed(where):
 def test_c_and_python_agree_as_printed(where):
     diff, = numbers(r"largest difference C vs Python (?:below )?([\d.e+-]+)", stored(*where), where)
     assert diff < 1e-9
+
+
+def test_the_gain_grid_as_stated():
+    """t06-19b..d: the paper's Figure 15 on our model (issue 20), each sentence measured."""
+    intro = " ".join(text(T06, "t06-19b").split())
+    assert "0.05 to 3 times each design's own gains" in intro and "10° from upright" in intro
+    model = MODEL
+    io = C.feedback_linearization(model)
+    pl = io.plant
+    hold = C.lqr(pl.linearize(UP), LAB["Q"], LAB["R"], limit=10.0)
+    cascade = C.Cascade.design(io, omega_inner=20.0, omega_outer=2.0)
+    scale = np.linspace(0.05, 3.0, 30)
+    R1, R2 = np.diag([0.25, 4.0, 0.01, 1.0]), [[0.2]]
+    x0 = [0.0, np.pi + TILT, 0.0, 0.0]
+    gains = {"LQR": (hold, hold.K[0, 1], hold.K[0, 3]),
+             "cascade (model-based)": (cascade, 400.0, 40.0)}
+    grids = {(name, limit): C.performance_grid(pl, ctrl, kp * scale, kd * scale, x0=x0, T=5.0,
+                                               Q=R1, R=R2, limit=limit)
+             for name, (ctrl, kp, kd) in gains.items() for limit in (10.0, None)}
+    out = stored(T06, "t06-19c")
+    near = np.argmin(abs(scale - 1.0))
+    for name in gains:
+        grid = grids[(name, 10.0)]
+        j_design, share, smallest = numbers(
+            re.escape(name) + r": 1/J near the design ([\d.]+); holds the pendulum on about "
+            r"(\d+) % of the grid; smallest proportional gain that holds: ([\d.]+) x", out,
+            "t06-19c")
+        assert j_design == pytest.approx(grid.performance[near, near], rel=5e-3)
+        assert share == 5 * round(20 * grid.fraction_held)
+        assert smallest == pytest.approx(scale[grid.held.any(axis=0)].min(), abs=0.006)
+    lqr, cas = grids[("LQR", 10.0)], grids[("cascade (model-based)", 10.0)]
+    words = " ".join(text(T06, "t06-19d").split())
+    assert "about the same share for both" in words
+    assert abs(lqr.fraction_held - cas.fraction_held) < 0.05
+    assert "below about 0.6 times its design the pendulum falls" in words
+    assert not lqr.held[:, scale < 0.6].any() and lqr.held[:, scale < 0.7].any()
+    assert "holds down to a small fraction" in words
+    assert cas.held[:, scale < 0.2].any()
+    assert "(large $k_p$, small $k_d$)" in words
+    assert not cas.held[scale < 0.7, -1].any() and cas.held[scale > 1.5, -1].all()
+    assert "without the limit both hold the same shares" in words
+    for name in gains:
+        assert abs(grids[(name, None)].fraction_held - grids[(name, 10.0)].fraction_held) < 0.01
