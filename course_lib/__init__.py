@@ -29,7 +29,8 @@ _LAZY_STAGE07 = ("dae", "solvers")   # stage 07: cl.dae, cl.solvers, loaded on f
 def __getattr__(name):
     # viz (matplotlib, ipywidgets) and notebooks (nbformat) load on first use: importing them
     # eagerly adds about half a second to every kernel start, the grader's kernels included.
-    if name in ("viz", "notebooks", "control", "realtime", "platform_dynamics") + _LAZY_STAGE07:
+    if name in ("viz", "notebooks", "control", "realtime", "platform_dynamics",
+                "independent") + _LAZY_STAGE07:
         import importlib
         module = importlib.import_module(f"{__name__}.{name}")
         globals()[name] = module
@@ -39,3 +40,4 @@ def __getattr__(name):
 __all__ += ["control", "realtime"]   # loaded on first use, as viz (python-control is slow to import)
 __all__ += ["platform_dynamics"]  # stage 04, loaded on first use
 __all__ += ["dae", "solvers"]      # stage 07
+__all__ += ["independent"]         # Pinocchio beside the generated EOM, loaded on first use

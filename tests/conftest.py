@@ -93,7 +93,7 @@ def pytest_generate_tests(metafunc):
 def pin():
     """Pinocchio, the independent rigid-body code the models are cross-checked against.
 
-    A test extra (``pip install pin``); without it only the tests that take this fixture skip,
+    One of course_lib's dependencies (``pin``); without it only the tests that take this fixture skip,
     with the reason, not their whole modules.
     """
     return pytest.importorskip("pinocchio", reason="Pinocchio is not installed (pip install pin, "

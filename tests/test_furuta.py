@@ -23,6 +23,8 @@ from scipy.integrate import solve_ivp
 from sympy.physics.mechanics import dynamicsymbols
 
 from helpers import numeric, random_inertia, trig_identity_zero  # noqa: F401  (tests/ is on sys.path)
+import course_lib as cl
+from course_lib import independent
 from course_lib.models.furuta import ACTUATORS, furuta_pendulum
 
 
@@ -175,41 +177,7 @@ def test_forcing_and_energies_equal_the_hand_derivation(key):
         assert_close(F_f(q, qd, r=r, p=p), F_h(q, qd, r=r, p=p), f"{model.name}: forcing at q={q}")
 
 
-# --- Pinocchio ----------------------------------------------------------------------------------
-def pinocchio_furuta(pin, values, *, motor, gear):
-    """The two-link spatial mechanism in Pinocchio from the same parameter values."""
-    pm = pin.Model()
-    pm.gravity.linear = np.array([0.0, 0.0, -values["g"]])
-    J = {i: np.array([[values[f"J{i}{a}{b}" if a <= b else f"J{i}{b}{a}"] for b in "xyz"]
-                      for a in "xyz"]) for i in (1, 2)}
-    arm = pm.addJoint(0, pin.JointModelRZ(), pin.SE3.Identity(), "motor_axis")
-    pm.appendBodyToJoint(arm, pin.Inertia(values["m1"], np.array([values["a1"], 0.0, 0.0]), J[1]),
-                         pin.SE3.Identity())
-    pivot = pm.addJoint(arm, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([values["L1"], 0.0, 0.0])),
-                        "pivot")
-    pm.appendBodyToJoint(pivot, pin.Inertia(values["m2"], np.array([0.0, 0.0, -values["a2"]]), J[2]),
-                         pin.SE3.Identity())
-    if motor:  # the rotor turns n_g times faster than the arm: reflected inertia n_g^2 J_m
-        pm.armature[0] = values.get("n_g", 1.0) ** 2 * values["J_m"]
-    return pm
-
-
-def applied_torques(key, values, qd, r):
-    """Joint torques of friction and actuator, written from the motor's equations."""
-    tau = np.zeros(2)
-    opts = VARIANTS[key]
-    if opts.get("friction", True):
-        tau -= np.array([values["b1"], values["b2"]]) * qd
-    actuator = opts.get("actuator", "motor")
-    if actuator == "torque":
-        tau[0] += r[0]
-    elif actuator == "motor":
-        n_g = values.get("n_g", 1.0)
-        current = (r[0] - values["k_m"] * n_g * qd[0]) / values["R_m"]
-        tau[0] += n_g * values["k_t"] * current
-    return tau
-
-
+# --- Pinocchio (the model rebuilt from the same values: course_lib.independent) ----------------
 @pytest.mark.parametrize("key", VARIANTS)
 def test_furuta_agrees_with_pinocchio(key, pin):
     model = model_of(key)
@@ -217,14 +185,13 @@ def test_furuta_agrees_with_pinocchio(key, pin):
     M_f = numeric(eom.mass_matrix, model, matrix=True)
     Cqd_G = numeric(eom.coriolis * eom.u + eom.gravity, model)
     F_f = numeric(eom.forcing, model)
-    motor = VARIANTS[key].get("actuator", "motor") == "motor"
     for q, qd, _, r, p, values in random_states(model, 3):
-        pm = pinocchio_furuta(pin, values, motor=motor, gear="n_g" in values)
+        pm = independent.furuta_model(model, values)
         data = pm.createData()
         Mp = pin.crba(pm, data, q)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
         nle = pin.nonLinearEffects(pm, data, q, qd)
-        tau = applied_torques(key, values, qd, r)
+        tau = independent.joint_torques(model, values, qd, r)
         assert_close(M_f(q, p=p), Mp, f"{model.name}: M vs crba at q={q}")
         assert_close(Cqd_G(q, qd, p=p), nle, f"{model.name}: C q' + G vs nonLinearEffects at q={q}")
         assert_close(F_f(q, qd, r=r, p=p), tau - nle, f"{model.name}: forcing at q={q}, q'={qd}")
@@ -475,3 +442,10 @@ def test_inductance_model_is_current_driven_with_the_electrical_equation_declare
 def test_bad_options_are_refused_with_a_reason(kw, match):
     with pytest.raises(ValueError, match=match):
         furuta_pendulum(**kw)
+
+
+def test_the_independent_engine_refuses_what_it_does_not_rebuild():
+    with pytest.raises(independent.IndependentEngineError, match="rebuilds the Furuta pendulum"):
+        independent.furuta_model(cl.single_pendulum())
+    with pytest.raises(independent.IndependentEngineError, match="inductance=False"):
+        independent.furuta_rhs(furuta_pendulum(inductance=True))

@@ -55,7 +55,8 @@ FLOORS = (
                 "course_lib.platform_dynamics",
                 "course_lib.check.closed_loop", "course_lib.check.platform",
                 "course_lib.check.platform_dynamics", "course_lib.check.vehicle",
-                "course_lib.viz.platform")),
+                "course_lib.viz.platform",
+                "course_lib.independent")),     # the Furuta pendulum in Pinocchio (furuta step)
     # what lists every family: the model list, the catalogue, the mistakes' aggregator
     ("registry", ("course_lib.models.__init__", "course_lib.models.catalogue",
                   "course_lib.models.mutations.__init__", "course_lib.families.__init__")),

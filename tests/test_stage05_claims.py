@@ -121,3 +121,25 @@ def test_the_release_near_upright(model):
     assert k > 0 and abs(times[k] - t_cross) <= 0.02
     assert abs(np.degrees(-th2.min()) - degrees) <= 3
     assert abs(np.degrees(np.abs(run.q[:, 0]).max()) - arm) <= 1.5
+
+
+def test_pinocchio_and_the_generated_eom_agree_over_the_swing(model):
+    """t05-34b..d (issue 20, the paper's Figures 16-17): the same release simulated by the
+    generated EOM and by Pinocchio's articulated-body algorithm from the same values."""
+    from test_stage_claims import stored_output
+
+    words = " ".join(text(T05, "t05-34b").split())
+    assert "Release the pendulum at 2.5 rad, the motor's terminals at 0 V" in words
+    assert "agree to the integrator's tolerance over the whole swing" in " ".join(
+        text(T05, "t05-34d").split())
+    times = np.linspace(0.0, 5.0, 2001)
+    release = [0.0, 2.5, 0.0, 0.0]
+    ours = cl.simulate(model, release, (0.0, 5.0), t_eval=times, rtol=1e-10, atol=1e-12)
+    theirs = cl.simulate(cl.independent.furuta_rhs(model), release, (0.0, 5.0), t_eval=times,
+                         rtol=1e-10, atol=1e-12)
+    angles = np.abs(ours.x[:, :2] - theirs.x[:, :2]).max()
+    rates = np.abs(ours.x[:, 2:] - theirs.x[:, 2:]).max()
+    assert angles < 1e-9 and rates < 1e-8
+    assert np.ptp(ours.x[:, 1]) > 3.0                    # a real swing, not a state at rest
+    assert ("largest difference over 5 s: below 1e-09 rad in the angles, below 1e-08 rad/s in "
+            "the rates") in stored_output(T05, "t05-34c")
