@@ -56,6 +56,7 @@ def _stream(path, **kw):
     ("tests/test_control.py", {"name": "test_swing_up_from_hanging_reaches_upright_and_stays"},
      "unit", {"slow"}),                                            # one of SLOW_TESTS
     ("tests/test_grading_wire.py", {}, "unit", set()),              # a pure grading file
+    ("tests/test_grading_report.py", {}, "unit", set()),            # the class report, pure
     ("tests/test_exercises.py", {}, "unit", set()),                 # reads notebooks only
     ("tests/test_exercises.py", {"fixtures": ["solution_records"]}, "grading", {"kernel"}),
     ("tests/test_grading.py", {}, "grading", {"kernel"}),
@@ -64,6 +65,7 @@ def _stream(path, **kw):
     ("tutorials/03_four_bar.ipynb", {"nbval": True}, "notebooks", {"kernel"}),
     ("tests/test_notebooks.py", {"fixtures": ["run_notebook"]}, "notebooks", {"kernel"}),
     ("tests/test_browser.py", {}, "notebooks", {"browser"}),
+    ("tests/test_browser_report.py", {}, "notebooks", {"browser"}),  # report.html in Chromium
 ])
 def test_each_kind_of_item_has_its_tier_and_stream(path, kw, stream, markers):
     assert root_conftest.tier(_item(path, **kw)) == markers

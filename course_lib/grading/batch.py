@@ -16,7 +16,8 @@ stderr), unless the instructor passes ``unsandboxed_parallel``.
 
 Only the process that called :func:`grade_batch` writes, and each record is written the moment
 it arrives (atomically, :mod:`.report`): a killed batch loses no finished grade, and running the
-same command again resumes it. A worker process that dies takes only its current submissions
+same command again resumes it. At the end (also of a batch interrupted) the gradebook and the
+class report (``report.html``, :mod:`.classreport`) are written from the same records. A worker process that dies takes only its current submissions
 with it; they are retried once in a fresh pool and then recorded as ``grader-error``.
 """
 from __future__ import annotations
@@ -379,8 +380,21 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
         records = [r for r in (_load_record(out / "records" / f"{names[s.student]}.json")
                                for s in subs) if r is not None]
         write_atomic(out / "gradebook.csv", gradebook_text(assignment, records))
+        _class_report(out, records, assignment)
         summary.needs_review = sum(r["status"] == "needs review" for r in records)
     return summary
+
+
+def _class_report(out, records, assignment):
+    """``out/report.html`` from the same records as the gradebook; a failure here costs no
+    grade (it is said on stderr, and ``course grade --report OUT`` builds the file again)."""
+    try:
+        from .classreport import write_report
+        write_report(out, records, assignment=assignment)
+    except Exception as exc:  # noqa: BLE001 - the report is derived from what is written
+        print(f"course grade: report.html not written ({type(exc).__name__}: {exc}); the "
+              f"records and the gradebook are; build it with `course grade --report {out}`",
+              file=sys.stderr)
 
 
 def _run_here(todo, assignment, limits, box: Sandbox, protected, save, factory=None,

@@ -7,9 +7,14 @@
                  [--dask ADDRESS] [--sandbox auto|bwrap|none] [--unsandboxed-parallel]
                  [--copied review|zero] [--quiet]
     course grade --check-sandbox [--sandbox auto|bwrap|none]
+    course grade --report OUT
+
+Every batch writes ``OUT/report.html``, the class report (:mod:`.classreport`); ``--report OUT``
+builds it again from ``OUT/records`` alone and grades nothing.
 
 Exit status: 0 when the batch ran (whatever the grades; see the gradebook's status column),
-2 when the assignment, the submissions or the options cannot be used. ``--check-sandbox`` exits
+2 when the assignment, the submissions or the options cannot be used (``--report``: when OUT
+holds no records folder). ``--check-sandbox`` exits
 0 when every isolation probe held, 1 when one did not (:mod:`.selftest`).
 """
 from __future__ import annotations
@@ -29,8 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "file name), or one folder per student")
     parser.add_argument("--assignment",
                         help="the solution notebook that defines the assignment (required)")
-    parser.add_argument("--out", help="output folder: gradebook.csv, records/, feedback/ "
-                                      "(required)")
+    parser.add_argument("--out", help="output folder: gradebook.csv, report.html, records/, "
+                                      "feedback/ (required)")
     parser.add_argument("--workers", type=int, default=None,
                         help="submissions graded at once (default: the number of CPUs)")
     parser.add_argument("--regrade", action="store_true",
@@ -61,6 +66,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--check-sandbox", action="store_true",
                         help="run a short self-test of the kernels' isolation on this machine "
                              "and print what held; grades nothing")
+    parser.add_argument("--report", metavar="OUT", default=None,
+                        help="build OUT/report.html (the class report) again from the records "
+                             "in OUT/records and grade nothing")
     parser.add_argument("--kernel-mode", choices=("auto", "fork", "spawn"), default=None,
                         help=argparse.SUPPRESS)  # deprecated: kernels are always spawned
     parser.add_argument("--no-isolation", action="store_true",
@@ -80,10 +88,26 @@ def _check(args) -> int:
     return 0 if report.held else 1
 
 
+def _report(out) -> int:
+    from pathlib import Path
+
+    from .classreport import read_records, write_report
+    if not (Path(out) / "records").is_dir():
+        print(f"course grade --report: {out} holds no records/ folder (the --out of a batch)",
+              file=sys.stderr)
+        return 2
+    records = read_records(out)
+    path = write_report(out, records)
+    print(f"{path}: the class report of {len(records)} record(s)")
+    return 0
+
+
 def run(args) -> int:
     """Run ``course grade`` with parsed ``args``; returns the exit status."""
     if args.check_sandbox:
         return _check(args)
+    if args.report:
+        return _report(args.report)
     from .assignment import AssignmentError
     from .batch import grade_batch
     from .kernels import Limits
@@ -93,7 +117,8 @@ def run(args) -> int:
                                         ("--out", args.out)) if not value]
     if missing:
         print(f"course grade: {', '.join(missing)} required (course grade SUBMISSIONS "
-              "--assignment SOLUTION.ipynb --out DIR), or --check-sandbox", file=sys.stderr)
+              "--assignment SOLUTION.ipynb --out DIR), or --check-sandbox, or --report OUT",
+              file=sys.stderr)
         return 2
     try:
         limits = Limits(cell_timeout=args.cell_timeout, timeout=args.timeout,

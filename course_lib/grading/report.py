@@ -1,10 +1,12 @@
-"""What a batch leaves in its output folder: records, gradebook, feedback; all written atomically.
+"""What a batch leaves in its output folder: records, gradebook, feedback, class report; all
+written atomically.
 
 ::
 
     OUT/records/<student>.json     one record per student: verdicts, messages, timings, sandbox
     OUT/feedback/<student>.md      the student's feedback report (Markdown)
     OUT/gradebook.csv              one row per student, ready for an LMS import
+    OUT/report.html                the class report for the instructor (:mod:`.classreport`)
     OUT/.cache/                    the assignment read from the solution (never given out)
 
 Every file is written to a temporary name in the same folder and moved into place

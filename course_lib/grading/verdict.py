@@ -41,7 +41,9 @@ class QuestionVerdict:
     from the kernel: informative only), ``saved`` the one its saved output shows, ``changed``
     why the grade differs from what the student saw (:mod:`.submission`), else empty.
     ``traceback`` keeps, for ``error``, what failed in the check or the grader (for the
-    instructor; the student's feedback does not show it).
+    instructor; the student's feedback does not show it). ``matched`` is the key of the mistake
+    the diagnosis matched (the check's ``details["matched"]``, e.g. ``"missing_inertia"``),
+    else empty: the class report (:mod:`.classreport`) counts mistakes by it.
     """
 
     id: str
@@ -60,6 +62,7 @@ class QuestionVerdict:
     saved: str | None = None
     changed: str = ""
     traceback: str = ""
+    matched: str = ""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -223,8 +226,10 @@ def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOU
         message += (f" (Note: {failed.label}, which sets `{question.answer_name}`, "
                     f"{_how(failed)} when the grader ran your notebook, so this is the value "
                     "from before that cell.)")
+    matched = (result.details or {}).get("matched") if result.status != "pass" else None
     return done(str(result.status), message,
                 diagnosis=None if diagnosis is None else _redact(str(diagnosis), secrets),
+                matched=_redact(str(matched), secrets) if matched else "",
                 score=float(result.score),
                 wrong_entries=[[int(i) for i in e] for e in result.wrong_entries])
 
