@@ -6,7 +6,7 @@ page is opened with the browser context offline and every request that is not th
 recorded: it must render from the file alone (its title, the per-question table with the
 gradebook's means, the plots decoded), run no script, and fetch nothing. Needs what
 tests/test_browser.py needs (Debian's Chromium and Playwright; skipped with the same message
-without them). The screenshot goes to ``$SHOT_DIR/report40.png`` (default: the temporary folder).
+without them). The screenshot goes to ``$SHOT_DIR/class_report.png`` (default: the temporary folder).
 """
 import os
 import statistics
@@ -66,5 +66,5 @@ def test_the_report_renders_offline_with_the_gradebooks_numbers(batch40, page):
     assert page.locator("tr.mistake").count() >= 4
     assert page.locator("#review-list tr.review").count() == 4
     page.screenshot(path=os.path.join(os.environ.get("SHOT_DIR", tempfile.gettempdir()),
-                                      "report40.png"), full_page=True)
+                                      "class_report.png"), full_page=True)
     assert requests == [url], requests       # the file itself, nothing else

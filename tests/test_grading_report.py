@@ -18,6 +18,7 @@ from class_records import (HOSTILE, HOSTILE_MESSAGE, MISTAKES_M, ReportReader, a
                            assert_report_matches_gradebook, synthetic_records, write_batch)
 from course_lib.grading import cli as grading_cli
 from course_lib.grading import classreport
+from course_lib.grading.report import write_json
 
 
 @pytest.fixture(scope="module")
@@ -183,6 +184,14 @@ def test_course_grade_report_rebuilds_the_same_file(batch, tmp_path, capsys):
     assert grading_cli.run(parser.parse_args(["--report", str(batch["out"])])) == 0
     assert "40 record(s)" in capsys.readouterr().out
     assert (batch["out"] / "report.html").read_bytes() == written
+    # a record left from a submission no longer in the batch is not in the gradebook: left out
+    stale = dict(batch["records"][0], student="gone")
+    write_json(batch["out"] / "records" / "gone.json", stale)
+    assert grading_cli.run(parser.parse_args(["--report", str(batch["out"])])) == 0
+    assert "1 record(s) of students the gradebook does not list left out" in \
+        capsys.readouterr().out
+    assert (batch["out"] / "report.html").read_bytes() == written
+    (batch["out"] / "records" / "gone.json").unlink()
     assert grading_cli.run(parser.parse_args(["--report", str(tmp_path)])) == 2
     assert "no records/ folder" in capsys.readouterr().err
 

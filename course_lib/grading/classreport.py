@@ -52,7 +52,7 @@ tr.total td { font-weight: bold; background: #fafafa; }
 .note { color: #555; } .warning { background: #fff3cd; border: 1px solid #e0c36b; padding: 0.5em; }
 .empty { background: #eef; border: 1px solid #99c; padding: 0.5em; }
 code { background: #f4f4f4; padding: 0 0.2em; } img { max-width: 100%; }
-td.example { max-width: 40em; font-size: 0.92em; }
+td.example { max-width: 40em; font-size: 0.92em; } td.count { white-space: nowrap; }
 """
 
 
@@ -137,7 +137,8 @@ def _bars(ax, scores, points):
         gaps = np.diff(values) if len(values) > 1 else [points or 1.0]
         width = 0.7 * min(min(gaps), (points or 1.0) / 4)
         ax.bar(values, [counts[v] for v in values], width=width, color="#4878a8")
-        ax.set_xticks(values, [fmt(v) for v in values])
+        if len(values) <= 6:            # else matplotlib's own ticks: labels must not collide
+            ax.set_xticks(values, [fmt(v) for v in values])
     else:
         ax.hist(scores, bins=12, range=(0, max(points, max(scores))), color="#4878a8")
     ax.axvline(statistics.fmean(scores), color="#c44e52", ls="--", lw=1.2, label="mean")
@@ -312,7 +313,7 @@ def _mistakes_section(records, rows) -> list:
         if not groups:
             out.append('<p class="none">No wrong answer.</p></section>')
             continue
-        out.append('<table class="mistakes"><thead><tr><th>count (of the class)</th><th>mistake</th>'
+        out.append('<table class="mistakes"><thead><tr><th>count</th><th>mistake</th>'
                    "<th>example message</th><th>who</th></tr></thead><tbody>")
         for (how, key), members in groups[:MISTAKES_SHOWN]:
             student, v = members[0]
@@ -323,7 +324,7 @@ def _mistakes_section(records, rows) -> list:
             out.append(f'<tr class="mistake" data-question="{_e(qid)}" data-by="{how}" '
                        f'data-key="{_e(key)}" data-count="{len(members)}" '
                        f'data-status="{_e(v["status"])}"><td class="num count">{len(members)}'
-                       f' <span class="note">({100 * len(members) / len(records):.0f} %)</span></td><td class="what">{what}</td><td class="example" '
+                       f' <span class="note">({100 * len(members) / len(records):.0f}&nbsp;%)</span></td><td class="what">{what}</td><td class="example" '
                        f'data-student="{_e(student)}">{example}</td>'
                        f'<td class="who">{_names([s for s, _ in members])}</td></tr>')
         out.append("</tbody></table>")
@@ -404,11 +405,14 @@ def _times_section(records) -> list:
         out.append(f'<p class="note">The {len(shown)} slowest of {len(rows)}:</p>')
     out.append('<table id="time-list"><thead><tr><th>student</th><th>total, s</th>'
                + "".join(f"<th>{p.replace('_', ' ')}, s</th>" for p in _PHASES)
-               + "<th>status</th></tr></thead><tbody>")
+               + "<th title=\"the total less the phases: reading the notebook, the worker's first "
+                 "start\">other, s</th><th>status</th></tr></thead><tbody>")
     for r in shown:
         t = r["timings"]
-        cells = "".join(f'<td class="num">{float(t[p]):.2f}</td>' if isinstance(
-            t.get(p), (int, float)) else '<td class="num">–</td>' for p in _PHASES)
+        phases = [float(t[p]) if isinstance(t.get(p), (int, float)) else None for p in _PHASES]
+        other = float(t["total"]) - sum(x for x in phases if x is not None)
+        cells = "".join('<td class="num">–</td>' if x is None else f'<td class="num">{x:.2f}</td>'
+                        for x in [*phases, other])
         out.append(f'<tr class="time" data-student="{_e(r["student"])}" '
                    f'data-total="{float(t["total"]):.3f}"><td>{_e(r["student"])}</td>'
                    f'<td class="num">{float(t["total"]):.2f}</td>{cells}'

@@ -10,7 +10,8 @@
     course grade --report OUT
 
 Every batch writes ``OUT/report.html``, the class report (:mod:`.classreport`); ``--report OUT``
-builds it again from ``OUT/records`` alone and grades nothing.
+builds it again from ``OUT/records`` alone (those of the students ``OUT/gradebook.csv`` lists,
+when there is one) and grades nothing.
 
 Exit status: 0 when the batch ran (whatever the grades; see the gradebook's status column),
 2 when the assignment, the submissions or the options cannot be used (``--report``: when OUT
@@ -97,8 +98,19 @@ def _report(out) -> int:
               file=sys.stderr)
         return 2
     records = read_records(out)
+    gradebook = Path(out) / "gradebook.csv"
+    left = ""
+    if gradebook.is_file():    # the batch's students, as the gradebook lists them
+        import csv
+        with gradebook.open(encoding="utf-8", newline="") as fh:
+            students = {row.get("student_id") for row in csv.DictReader(fh)}
+        kept = [r for r in records if r["student"] in students]
+        if len(kept) < len(records):
+            left = (f" ({len(records) - len(kept)} record(s) of students the gradebook does not "
+                    "list left out)")
+        records = kept
     path = write_report(out, records)
-    print(f"{path}: the class report of {len(records)} record(s)")
+    print(f"{path}: the class report of {len(records)} record(s){left}")
     return 0
 
 
