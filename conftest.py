@@ -61,6 +61,8 @@ SLOW_TESTS = (
     "test_stage03_claims.py::test_drift_and_its_cure",
     "test_stage03_claims.py::test_each_route_to_the_torque_*",
     "test_stage04_claims.py::test_each_route_to_det_a_*",
+    "test_stage04_claims.py::test_the_free_response_stops_at_the_singularity_it_says",
+    "test_platform_dynamics.py::test_free_response_stops_with_a_message_*",
     "test_stage04_checks.py::test_reduced_mass_matrix_gives_the_kinetic_energy_of_every_body",
     "test_stage05_claims.py::test_the_arm_convention_and_the_back_emf",
     "test_stage07_claims.py::test_long_compiled_runs_agree_after_1000_s",

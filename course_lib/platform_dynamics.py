@@ -49,7 +49,8 @@ from .statespace import ConstraintSingularityError, statespace as _statespace
 
 __all__ = ["PlatformDynamics", "dynamics", "InverseDynamics", "inverse_dynamics",
            "ComputedTorque", "computed_torque", "Circle", "Segment", "SingularCrossing",
-           "through_parallel_singularity", "PlatformDynamicsError", "singular_rotation"]
+           "through_parallel_singularity", "PlatformDynamicsError", "singular_rotation",
+           "FreeResponse"]
 
 _SPACES = ("task", "joint")
 _BUILDERS = (_pm.three_rrr, _pm.three_prr, _pm.three_rpr)
@@ -76,6 +77,29 @@ def _positive(value, what):
             math.isfinite(value) and value > 0):
         raise PlatformDynamicsError(f"{what} must be a positive number, got {value!r}.")
     return float(value)
+
+
+@dataclass(frozen=True)
+class FreeResponse:
+    """A motion under given inputs, and where it stopped (:meth:`PlatformDynamics.free_response`).
+
+    Attributes
+    ----------
+    run : SimulationResult
+        Up to the stop (its last sample is the stop when ``stopped`` is set).
+    stopped : {"parallel", "serial"} or None
+        The singularity met, None when the run reached its end.
+    t_stop : float or None
+    message : str
+    """
+
+    run: object
+    stopped: str | None
+    t_stop: float | None
+    message: str
+
+    def __str__(self):
+        return self.message
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,6 +155,48 @@ class PlatformDynamics:
         """A consistent state (18,) at a platform pose and twist, in working ``mode``."""
         return _pm.state(self.model, _vector3(pose, "pose"), _vector3(twist, "twist"), mode=mode,
                          p=self._p(p))
+
+    def free_response(self, inputs, t_end, *, pose=(0.0, 0.0, 0.0), mode=(1, 1, 1), near=1e-2,
+                      p=None, **options) -> FreeResponse:
+        """The motion under given actuator inputs, stopped where the platform meets a singularity.
+
+        ``inputs`` as in :meth:`simulate` (constant torques, e.g. ``[-0.5, -0.5, -0.5]`` N m,
+        or a callable). The run starts at rest at ``pose`` in working ``mode`` and stops at
+        ``t_end`` or, with a message that says where and why, as soon as one of the singularity
+        measures of :func:`course_lib.kinematics.parallel.singularity` (of the pose and the
+        actuated joints of the state) falls to ``near`` -- closing on a parallel singularity (``det A``
+        vanishes: the platform gains a freedom the actuators cannot hold, and the equations of
+        motion have no unique solution there) or a serial one (a leg stretched or folded: the
+        edge of the workspace).
+        """
+        p = self._p(p)
+        g = self.geometry(p)
+        near = _positive(near, "near")
+
+        def measure(which):
+            def event(t, x):
+                s = _kin.singularity(g, x[self.platform], x[self.actuated], tol=near)
+                return (s.parallel_measure if which == "parallel" else s.serial_measure) - near
+            event.terminal, event.direction = True, -1
+            return event
+        events = [measure("parallel"), measure("serial")]
+        run = self.simulate(pose, (0.0, _positive(t_end, "t_end")), mode=mode, inputs=inputs,
+                            p=p, events=events, **options)
+        hits = [(float(te[0]), kind) for te, kind in zip(run.t_events, ("parallel", "serial"),
+                                                            strict=True) if len(te)]
+        if not hits:
+            return FreeResponse(run, None, None, f"reached t = {run.t[-1]:.3g} s with no "
+                                                 f"singularity (measures above {near:g})")
+        t_stop, kind = min(hits)
+        x_stop = run.x_events[("parallel", "serial").index(kind)][0]
+        pose_stop = np.round(x_stop[self.platform], 4) + 0.0
+        why = ("det A vanishes there: the actuators cannot hold the platform, and its motion is "
+               "not determined by them" if kind == "parallel" else
+               "a leg is stretched or folded there: the edge of the workspace")
+        return FreeResponse(run, kind, t_stop,
+                            f"stopped at t = {t_stop:.4g} s, closing on a {kind} singularity "
+                            f"(its measure fell to {near:g}) at pose (x, y, phi) = "
+                            f"{pose_stop.tolist()}: {why}")
 
     def input_map(self, t, x, p) -> tuple[np.ndarray, np.ndarray]:
         """``(a0, S)`` with ``u' = a0 + S r`` at state ``x``: ``a0`` (9,), ``S`` (9, 3).

@@ -285,3 +285,26 @@ def test_bad_input_is_refused_with_a_clear_message():
         pd.inverse_dynamics(d, pd.Circle(radius=0.3), [0.0])
     with pytest.raises(TypeError, match="PlatformDynamics of dynamics"):
         pd.inverse_dynamics(d.statespace, pd.Circle(), [0.0])
+
+
+def test_free_response_stops_with_a_message_at_the_workspace_edge_and_refuses_bad_input():
+    """The 3-PRR under -0.5 N at each slider: a leg stretches (a serial singularity) and the run
+    says so; bad options are refused with messages."""
+    d = dyn("3-PRR")
+    free = d.free_response([-0.5, -0.5, -0.5], 5.0, rtol=1e-8, atol=1e-10)
+    assert free.stopped == "serial" and "edge of the workspace" in str(free)
+    x = free.run.x_events[1][0]
+    assert pk.singularity(d.geometry(), x[6:9], x[0:3]).serial_measure == pytest.approx(
+        1e-2, abs=1e-6)
+    calm = d.free_response([0.0, 0.0, 0.0], 0.2)          # at rest, no torque: no singularity
+    assert calm.stopped is None and "no singularity" in str(calm)
+    with pytest.raises(pd.PlatformDynamicsError, match="near must be a positive number"):
+        d.free_response([0.0, 0.0, 0.0], 1.0, near=0.0)
+    with pytest.raises(pd.PlatformDynamicsError, match="t_end must be a positive number"):
+        d.free_response([0.0, 0.0, 0.0], -1.0)
+
+
+def test_animate_platform_refuses_joints_of_another_path():
+    poses = np.zeros((5, 3))
+    with pytest.raises(ValueError, match="joints must be the actuated joints along the path"):
+        cl.viz.platform.animate_platform(cl.models.three_rrr(), poses, joints=np.zeros((4, 3)))

@@ -219,3 +219,31 @@ def test_each_route_to_det_a_the_text_suggests_finds_the_singular_angle(rrr):
         assert r.status == "pass", (name, found, r.message)
     # the route the text warns against: its size, as stated
     assert 0.8 * ops < sp.count_ops(A.det()) < 1.25 * ops
+
+
+def test_the_free_response_stops_at_the_singularity_it_says(rrr, dyn):
+    """t04-24..27 (issue 20, the paper's Figure 9): -0.5 N m at each active joint, stopped with
+    a message at the first singularity; each sentence measured on the run."""
+    from test_stage_claims import stored_output
+
+    from course_lib.kinematics import parallel as pk
+
+    free = dyn.free_response([-0.5, -0.5, -0.5], 5.0, t_eval=np.linspace(0.0, 5.0, 2001),
+                             rtol=1e-8, atol=1e-10)
+    assert free.stopped == "parallel" and str(free) in stored_output(TUTORIAL, "t04-25")
+    (t_said,) = numbers(r"after about ([\d.]+) s, it closes on a parallel singularity",
+                        " ".join(text(TUTORIAL, "t04-27").split()), "t04-27")
+    assert free.t_stop == pytest.approx(t_said, abs=0.005)
+    g = dyn.geometry()
+    q = free.run.q
+    assert np.abs(q[:, 6:8]).max() < 1e-9                 # the centre stays put (symmetry)
+    modes = {pk.working_mode(g, x[6:9], x[0:3]) for x in q[::10]}
+    assert len(modes) > 1                                 # legs pass between working modes
+    stop = free.run.x_events[0][0]
+    assert pk.working_mode(g, stop[6:9], stop[0:3]) != (1, 1, 1)
+    assert abs(stop[8] - pd.singular_rotation(g)) > 0.5   # not mode (+1,+1,+1)'s -0.505 rad
+    at_stop = pk.singularity(g, stop[6:9], stop[0:3])
+    assert at_stop.parallel_measure == pytest.approx(1e-2, abs=1e-6)    # "fell to 0.01"
+    before = free.run.x[-2]
+    assert pk.singularity(g, before[6:9], before[0:3]).parallel_measure > 1e-2   # falling
+    assert np.ptp(q[:, 8]) > 1.0 and np.any(np.diff(np.sign(np.diff(q[:, 8]))) != 0)  # swings

@@ -148,7 +148,7 @@ def draw_platform(platform, pose=(0.0, 0.0, 0.0), *, mode=(1, 1, 1), ax=None, st
 
 
 def animate_platform(platform, poses, *, mode=(1, 1, 1), t=None, frames=60, size=5.0, dpi=84,
-                     title=None, as_html=True):
+                     title=None, as_html=True, joints=None):
     """Animate a platform following a path of poses (its legs solved by the inverse kinematics).
 
     Parameters
@@ -158,6 +158,10 @@ def animate_platform(platform, poses, *, mode=(1, 1, 1), t=None, frames=60, size
         The path; the trace of the platform centre uses every sample.
     mode : tuple of 3 ints, keyword-only
         The working mode held along the path (written beside each leg).
+    joints : array (k, 3), optional
+        The actuated joints along the path, e.g. ``x[:, 0:3]`` of a simulation, whose working
+        modes may change on the way (each frame then writes the mode it is in); default the
+        inverse kinematics of ``poses`` in ``mode``.
     t : array (k,), optional
         Times of the poses [s] (default 0..1 s).
     frames : int
@@ -182,7 +186,15 @@ def animate_platform(platform, poses, *, mode=(1, 1, 1), t=None, frames=60, size
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) < 2:
         raise ValueError(f"poses must be a path of shape (k, 3), k >= 2; got {poses.shape}.")
-    q = _kin.inverse_kinematics(g, poses, mode=mode)
+    if joints is None:
+        q = _kin.inverse_kinematics(g, poses, mode=mode)
+        modes = [tuple(mode)] * len(poses)
+    else:
+        q = np.asarray(joints, dtype=float)
+        if q.shape != poses.shape:
+            raise ValueError(f"joints must be the actuated joints along the path, shape "
+                             f"{poses.shape}; got {q.shape}.")
+        modes = [_kin.working_mode(g, pose, qi) for pose, qi in zip(poses, q, strict=True)]
     t = np.linspace(0.0, 1.0, len(poses)) if t is None else np.asarray(t, dtype=float)
     pick = np.unique(np.linspace(0, len(poses) - 1, frames).round().astype(int))
     fig = Figure(figsize=(size, size), dpi=dpi)
@@ -195,7 +207,7 @@ def animate_platform(platform, poses, *, mode=(1, 1, 1), t=None, frames=60, size
         i = pick[k]
         trace.set_data(poses[: i + 1, 0], poses[: i + 1, 1])
         text = f"t = {t[i]:.2f} s   " + _status(g, poses[i], q[i])
-        return [trace, *art.update(poses[i], q[i], mode, text)]
+        return [trace, *art.update(poses[i], q[i], modes[i], text)]
 
     interval = 1000.0 * (t[-1] - t[0]) / max(len(pick) - 1, 1)
     anim = FuncAnimation(fig, frame, frames=len(pick), interval=interval, blit=False)
