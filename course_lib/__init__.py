@@ -5,22 +5,26 @@ Import it in notebooks as ``import course_lib as cl``.
 from . import check, codegen, linear, models, roundoff
 from .linear import linearize
 from .eom import EOM, lagrange
-from .models import (double_pendulum, four_bar, furuta_pendulum, pendulum_chain, single_pendulum,
-                     vehicle)
 from .simulate import SimulationError, SimulationResult, simulate
 from .statespace import StateSpace, statespace
 from .symbols import to_dynamic, to_plain
 from . import families as _families
 from .check import vehicle as _old_door_check_vehicle  # noqa: F401 - cl.check.vehicle (stage 07)
-
-_families.register_all()   # each family adds its kinds, quantities, mistakes to the core's tables
+# loaded before the names are bound: a later `from course_lib.models.vehicle import ...` then
+# leaves cl.models.vehicle the function (docs/LAYOUT.md, "Old doors stay open")
+from .models import vehicle as _old_door_models_vehicle  # noqa: F401
+from .models import catalogue as _catalogue
 
 __version__ = "0.1.0"
 __all__ = ["check", "codegen", "models", "roundoff", "viz", "notebooks", "linear", "linearize", "EOM", "lagrange",
-           "single_pendulum", "double_pendulum", "pendulum_chain", "furuta_pendulum", "four_bar",
-           "vehicle",
            "to_plain", "to_dynamic", "simulate", "SimulationResult", "SimulationError",
            "statespace", "StateSpace"]
+
+_families.register_all()   # each family adds its models, kinds, quantities, mistakes to the tables
+# one public name per catalogue builder (cl.four_bar, cl.three_rrr, ...), read from the registry,
+# here and at cl.models, each added to the module's __all__
+_catalogue.publish(vars(models))
+_catalogue.publish(globals())
 
 
 _LAZY_STAGE07 = ("dae", "solvers")   # stage 07: cl.dae, cl.solvers, loaded on first use

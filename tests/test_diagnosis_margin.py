@@ -206,7 +206,7 @@ def furuta_hand():
 @pytest.mark.parametrize("name, key", [("J_m", "rotor_inertia_missing"),
                                        ("J2zz", "inertia_moment_missing[2,zz]")])
 def test_a_missing_inertia_term_is_not_numbers(furuta_hand, name, key):
-    model = furuta_hand.gas.model("furuta")
+    model = furuta_hand.gas.model("furuta", furuta_hand.MODELS)
     T = furuta_hand.T.subs(S(name), 0)
     for check, answer in ((cl.check.kinetic_energy, T),
                           (cl.check.mass_matrix, furuta_hand.mass_matrix(T))):
@@ -218,7 +218,7 @@ def test_a_missing_inertia_term_is_not_numbers(furuta_hand, name, key):
 
 
 def test_the_permuted_state_and_the_transpose_are_named(furuta_hand):
-    model = furuta_hand.gas.model("furuta")
+    model = furuta_hand.gas.model("furuta", furuta_hand.MODELS)
     A, B = furuta_hand.A_up, furuta_hand.B_up
     P = sp.Matrix([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]])
     r = cl.check.linearization((P * A * P, P * B), model, **furuta_hand.UP)

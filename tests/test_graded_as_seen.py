@@ -32,6 +32,7 @@ from course_lib.grading import _export
 from course_lib.grading.assignment import Question
 from course_lib.grading.execute import Exported
 from course_lib.grading.verdict import judge
+from course_lib.models import catalogue
 
 t = sp.Symbol("t")
 m, a, g, I, L = sp.symbols("m a g I L")
@@ -40,19 +41,24 @@ m1, m2, L1, L2, a1, a2, I1, I2 = sp.symbols("m1 m2 L1 L2 a1 a2 I1 I2")
 th1, th2, t1d, t2d, t1dd, t2dd = sp.symbols(
     "theta1 theta2 theta1_dot theta2_dot theta1_ddot theta2_ddot")
 
+#: the corpus's models by key: the public name of a builder of the registry
+#: (course_lib.models.catalogue) and its options; each stage file keeps its own such list
 MODELS = {
-    "single": lambda: cl.single_pendulum(),
-    "driven": lambda: cl.single_pendulum(torque=True),
-    "double": lambda: cl.double_pendulum(),
-    "absolute": lambda: cl.double_pendulum(angles="absolute"),
+    "single": ("single_pendulum", {}),
+    "driven": ("single_pendulum", {"torque": True}),
+    "double": ("double_pendulum", {}),
+    "absolute": ("double_pendulum", {"angles": "absolute"}),
 }
 _BUILT = {}
 
 
-def model(key):
-    if key not in _BUILT:
-        _BUILT[key] = MODELS[key]()
-    return _BUILT[key]
+def model(key, models=MODELS):
+    """The model ``models[key]``, built once per session from the registry's builder."""
+    name, options = models[key]
+    spec = (name, tuple(sorted(options.items())))
+    if spec not in _BUILT:
+        _BUILT[spec] = catalogue.builder(name)(**options)
+    return _BUILT[spec]
 
 
 # --- the hand derivations ----------------------------------------------------------------------
@@ -427,9 +433,12 @@ ALL = Lazy(lambda: [(stage, c) for stage, cases in CORPUS.items() for c in cases
 
 
 # --- the two paths -----------------------------------------------------------------------------
-def in_notebook(case, qid):
-    """The check as a student calls it; returns the result and the question the grader builds."""
-    return check_in_notebook(case, qid, None if case.kind == "compare" else model(case.model))
+def in_notebook(case, qid, models=MODELS):
+    """The check as a student calls it; returns the result and the question the grader builds.
+
+    ``models``: the list ``case.model`` names (a stage file passes its own)."""
+    on_model = None if case.kind == "compare" else model(case.model, models)
+    return check_in_notebook(case, qid, on_model)
 
 
 def check_in_notebook(case, qid, on_model, *, options=None):

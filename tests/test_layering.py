@@ -32,7 +32,8 @@ FLOORS = (
     ("foundation", ("course_lib.symbols", "course_lib.roundoff", "course_lib._fastimport",
                     "course_lib.stepping")),
     ("equations", ("course_lib.eom", "course_lib.constrained")),
-    ("model", ("course_lib.models.base", "course_lib.models.coordinates",
+    ("model", ("course_lib.models.__init__", "course_lib.models.base",
+               "course_lib.models.coordinates", "course_lib.models.catalogue",
                "course_lib.models.mutations.base", "course_lib.models.mutations.core")),
     ("codegen", ("course_lib.codegen",)),
     ("statespace", ("course_lib.statespace",)),
@@ -56,9 +57,9 @@ FLOORS = (
                 "course_lib.check.closed_loop", "course_lib.check.platform",
                 "course_lib.check.platform_dynamics", "course_lib.check.vehicle",
                 "course_lib.viz.platform")),
-    # what lists every family: the model list, the catalogue, the mistakes' aggregator
-    ("registry", ("course_lib.models.__init__", "course_lib.models.catalogue",
-                  "course_lib.models.mutations.__init__", "course_lib.families.__init__")),
+    # what lists every family: the mistakes' aggregator, the families' list (the catalogue,
+    # filled by register(), and models/__init__ stand on the model floor)
+    ("registry", ("course_lib.models.mutations.__init__", "course_lib.families.__init__")),
     ("grading", ("course_lib.grading", "course_lib.notebooks", "course_lib.release")),
     ("face", ("course_lib.__init__", "course_lib.cli")),
 )
@@ -67,8 +68,6 @@ FLOORS = (
 KNOWN_UPWARD = {
     ("course_lib.eom", "course_lib.check.normalize"):
         "equations read answers' spelling: the shared reader moves down to symbols (layer step)",
-    ("course_lib.check.kinds", "course_lib.models"):
-        "model_from_spec reads models.__all__ as whitelist: read the registry's table (registry step)",
     ("course_lib.check.kinds", "course_lib.check.closed_loop"):
         "loop kinds wired in by hand: four-bar family register() (four-bar step)",
     ("course_lib.check.kinds", "course_lib.check.platform"):

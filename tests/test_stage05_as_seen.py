@@ -20,8 +20,9 @@ from corpus import Lazy, each_case  # noqa: E402  (tests/ is on sys.path)
 import test_graded_as_seen as gas
 from test_graded_as_seen import Case
 
-gas.MODELS.update(furuta=lambda: cl.furuta_pendulum(),
-                  centred=lambda: cl.furuta_pendulum(arm_inertia="centred"))
+#: this corpus's models (a registry builder's public name and options), as gas.MODELS
+MODELS = {"furuta": ("furuta_pendulum", {}),
+          "centred": ("furuta_pendulum", {"arm_inertia": "centred"})}
 
 S = sp.Symbol
 t = S("t")
@@ -89,7 +90,7 @@ def derive():
 
 
 def numeric(X, key="furuta", **changes):
-    values = {S(k): v for k, v in {**gas.model(key).defaults(), **changes}.items()}
+    values = {S(k): v for k, v in {**gas.model(key, MODELS).defaults(), **changes}.items()}
     return np.array(X.subs(values), dtype=float)
 
 
@@ -150,7 +151,7 @@ def stage05():
              M.xreplace({S("J2xy"): 0, S("J2xz"): 0, S("J2yz"): 0}), "fail",
              "the products of inertia of link 2 (J2xy, J2xz, J2yz) are missing"),
         Case("M numbers for parameters", "mass_matrix", "furuta",
-             M.subs(gas.model("furuta").defaults()), "fail", "numbers"),
+             M.subs(gas.model("furuta", MODELS).defaults()), "fail", "numbers"),
         Case("M unanswered", "mass_matrix", "furuta", ..., "unanswered", "`...`"),
         # question AB_up
         Case("AB pair", "linearization", "furuta", (A_up, B_up), "pass", options=UP),
@@ -217,7 +218,7 @@ def test_grade_is_the_verdict_seen():
 
 
 def grade_is_the_verdict_seen(case):
-    seen, question = gas.in_notebook(case, "q05")
+    seen, question = gas.in_notebook(case, "q05", MODELS)
     grade = gas.graded(case, question)
     assert seen.status == case.status, (seen.message, seen.diagnosis)
     assert (grade.status, grade.score) == (seen.status, seen.score), (grade.message,

@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..models import catalogue
 from . import control as _control
 from .compare import ATOL, RTOL, compare_verdict
 from .derived import (constraint_jacobian_at, constraint_jacobian_values,
@@ -536,8 +537,8 @@ _SPEC_CACHE: dict = {}
 def model_from_spec(spec):
     """The model a spec describes (a Model is returned as is).
 
-    Only the catalogue functions exported by :mod:`course_lib.models` can be named, so a record
-    cannot make the grader call anything else.
+    Only the public names of the registry (:func:`course_lib.models.catalogue.builder`) can be
+    named, so a record cannot make the grader call anything else.
 
     Examples
     --------
@@ -546,13 +547,8 @@ def model_from_spec(spec):
     """
     if all(hasattr(type(spec), a) for a in ("eom", "q")) and hasattr(spec, "parameters"):
         return spec  # a Model (its equations are not formed here: some kinds need none)
-    from .. import models
     name = spec.get("builder") if isinstance(spec, dict) else None
-    exported = set(getattr(models, "__all__", ()))
-    func = getattr(models, name, None) if isinstance(name, str) and name in exported else None
-    if func is None or isinstance(func, type) or not callable(func):
-        raise ValueError(f"{name!r} is not a model of course_lib.models "
-                         f"(known: {', '.join(sorted(n for n in exported if n[0].islower()))}).")
+    func = catalogue.builder(name)
     options = dict(spec.get("options") or {})
     key = (name, tuple(sorted((k, repr(v)) for k, v in options.items())))
     if key not in _SPEC_CACHE:

@@ -6,7 +6,8 @@ pictures, and one ``register()`` that adds them to the generic tables of the cor
 no family (docs/LAYOUT.md). :func:`register_all` runs when ``course_lib`` is imported.
 
 Moved so far: :mod:`.vehicle`. The others still live in ``models/``, ``kinematics/``,
-``check/`` and ``viz/`` and move one at a time (docs/LAYOUT.md, "Order of the remaining moves").
+``check/`` and ``viz/`` and move one at a time (docs/LAYOUT.md, "Order of the remaining moves");
+until then :mod:`.unmoved` registers their catalogue entries, one stand-in per family.
 """
 from __future__ import annotations
 
@@ -19,13 +20,14 @@ def families() -> tuple:
     Examples
     --------
     >>> [f.NAME for f in families()]
-    ['vehicle']
+    ['pendulum', 'furuta', 'four_bar', 'platforms', 'vehicle']
     """
     # in a function: the check engine still loads the model list while it loads (docs/LAYOUT.md,
     # KNOWN_UPWARD of tests/test_layering.py), so a family's check module can only be imported
     # once the core is loaded
     from . import vehicle
-    return (vehicle,)
+    from .unmoved import FOUR_BAR, FURUTA, PENDULUM, PLATFORMS
+    return (PENDULUM, FURUTA, FOUR_BAR, PLATFORMS, vehicle)
 
 
 def register_all() -> None:

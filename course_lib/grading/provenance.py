@@ -36,6 +36,8 @@ from __future__ import annotations
 import ast
 from dataclasses import dataclass
 
+from ..models import catalogue
+
 __all__ = ["Copy", "find_copies", "library_bindings", "tampering", "DERIVED", "POLICIES"]
 
 #: A catalogue model's attributes that hold the library's answers.
@@ -69,8 +71,7 @@ class Copy:
 
 
 def _builders():
-    from .. import models
-    return {n for n in models.__all__ if n[:1].islower()}
+    return set(catalogue.public())
 
 
 def _last_name(func) -> str:

@@ -1,17 +1,13 @@
-"""The catalogue of mechanisms: one module per family, each model defined once.
+"""The models of the course: the model core, and every catalogue builder by its public name.
 
-Every function returns a :class:`~course_lib.models.base.Model` built on
-:mod:`sympy.physics.mechanics`; ``model.eom`` gives its equations of motion.
+Every builder returns a :class:`~course_lib.models.base.Model` built on
+:mod:`sympy.physics.mechanics`; ``model.eom`` gives its equations of motion. The builders live
+with their families and are listed once, in the registry :mod:`course_lib.models.catalogue`;
+``import course_lib`` registers the families and binds each public name of the registry here
+(``cl.models.four_bar``, ``cl.models.three_rrr``, ...) and in ``__all__``
+(:func:`course_lib.models.catalogue.publish`).
 """
 from .base import Model, Parameter, UnknownParameterError
-from .four_bar import four_bar
-from .furuta import furuta_pendulum
-from .parallel import three_prr, three_rpr, three_rrr
-from .pendulum import double_pendulum, pendulum_chain, single_pendulum
-# through the old door models/vehicle.py, loaded here first: a later `from
-# course_lib.models.vehicle import ...` then leaves the name `vehicle` the function
-from .vehicle import vehicle, vehicle_dae
 
-__all__ = ["Model", "Parameter", "UnknownParameterError", "single_pendulum", "double_pendulum",
-           "pendulum_chain", "furuta_pendulum", "four_bar", "three_rrr", "three_prr", "three_rpr",
-           "vehicle", "vehicle_dae"]
+# the model core; the registry's public names are added by the face (course_lib/__init__.py)
+__all__ = ["Model", "Parameter", "UnknownParameterError"]

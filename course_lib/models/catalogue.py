@@ -1,18 +1,30 @@
-"""The registry of the catalogue: every model of the course once, with tags saying what it is.
+"""THE registry of the course's models: every model once, with the family that registered it.
 
-The catalogue functions (:mod:`course_lib.models.pendulum`, ``four_bar``, ``parallel``,
-``furuta``, ``vehicle``) define the models; this registry lists each configuration the course
-uses, by id, so that code which must treat *every* model -- the model-generic tests, a benchmark,
-a survey in a notebook -- reads one list instead of keeping its own::
+Each entry is an id, a builder (a catalogue function such as
+:func:`course_lib.models.double_pendulum`) with its options, tags saying what the model is, and
+the family whose ``register()`` added it (docs/LAYOUT.md, "The registry"). Everything that must
+know the models reads this one table instead of keeping its own list: the public names
+``cl.<builder>`` and ``cl.models.<builder>`` (:func:`publish`), the grader's whitelist
+(:func:`course_lib.check.kinds.model_from_spec`, :func:`builder`), the builders the grader's
+provenance recognises, and the model-generic tests (``tests/conftest.py``)::
 
-    >>> from course_lib.models.catalogue import CATALOGUE, ids
+    >>> from course_lib.models.catalogue import CATALOGUE, builders, ids
     >>> ids("closed-loop")
     ['four-bar', '3-RRR', '3-PRR', '3-RPR']
     >>> CATALOGUE["double-relative"].build().name
     'double pendulum (relative angles)'
+    >>> CATALOGUE["3-RRR"].family, CATALOGUE["3-RRR"].name
+    ('platforms', 'three_rrr')
+    >>> list(builders())[:3]
+    ['single_pendulum', 'double_pendulum', 'pendulum_chain']
 
-Tags (a new model adds its entry here once; ``tests/test_catalogue.py`` checks every tag
-against the built model, so a tag cannot claim what the model is not):
+This module imports no family: the entries arrive by each family's ``register()``
+(:func:`course_lib.families.register_all`, run by ``import course_lib``) through :func:`add`.
+A builder is public once, under its own ``__name__``; a family may make a helper public beside
+its builders (:func:`add_helper`: the vehicle's ``vehicle_dae``).
+
+Tags (``tests/test_catalogue.py`` checks every tag against the built model, so a tag cannot
+claim what the model is not):
 
 =============  ========================================================================
 tag            the model ...
@@ -33,13 +45,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable
 
-from .four_bar import four_bar
-from .furuta import furuta_pendulum
-from .parallel import three_prr, three_rpr, three_rrr
-from .pendulum import double_pendulum, pendulum_chain, single_pendulum
-from ..families.vehicle import vehicle
-
-__all__ = ["Entry", "CATALOGUE", "TAGS", "ids"]
+__all__ = ["Entry", "CATALOGUE", "HELPERS", "TAGS", "add", "add_helper", "builder", "builders",
+           "ids", "public", "publish"]
 
 TAGS = ("planar", "spatial", "chain", "closed-loop", "parallel", "vehicle", "actuated",
         "friction", "conservative")
@@ -47,49 +54,100 @@ TAGS = ("planar", "spatial", "chain", "closed-loop", "parallel", "vehicle", "act
 
 @dataclass(frozen=True)
 class Entry:
-    """One model of the catalogue: how to build it and what it is."""
+    """One model of the catalogue: how to build it, what it is, and who registered it."""
 
     builder: Callable
     options: dict = field(default_factory=dict)
     tags: frozenset = frozenset()
+    family: str = ""
+
+    @property
+    def name(self) -> str:
+        """The builder's public name (``cl.<name>``, ``cl.models.<name>``, a spec's builder)."""
+        return self.builder.__name__
 
     def build(self):
         """A new model of this entry (models are not shared: build once and keep it)."""
         return self.builder(**self.options)
 
 
-def _entry(builder, tags, **options):
-    tags = frozenset(tags.split())
-    unknown = tags - set(TAGS)
+#: id -> Entry: every configuration of a catalogue model that the course uses, in the order the
+#: families register (course_lib.families.families()).
+CATALOGUE: dict = {}
+#: public name -> (function, family): what a family makes public beside its builders.
+HELPERS: dict = {}
+
+
+def add(key: str, builder: Callable, tags: str, *, family: str, **options) -> Entry:
+    """Register the entry ``key`` (a family's ``register()`` calls this; idempotent).
+
+    ``tags`` is a space-separated string of :data:`TAGS`. Registering the same entry again
+    changes nothing; another entry under a taken id, or another function under a taken public
+    name, raises ``ValueError``.
+    """
+    entry = Entry(builder, options, frozenset(tags.split()), family)
+    unknown = entry.tags - set(TAGS)
     if unknown:
         raise ValueError(f"unknown catalogue tags {sorted(unknown)}; the tags are {TAGS}.")
-    return Entry(builder, options, tags)
+    if CATALOGUE.get(key, entry) != entry:
+        raise ValueError(f"catalogue entry {key!r} is registered already, by the "
+                         f"{CATALOGUE[key].family} family.")
+    _claim(entry.name, builder, family)
+    CATALOGUE[key] = entry
+    return entry
 
 
-#: id -> Entry: every configuration of a catalogue model that the course uses.
-CATALOGUE = {
-    "single": _entry(single_pendulum, "planar chain conservative"),
-    "single-friction-torque": _entry(single_pendulum, "planar chain friction actuated",
-                                     friction=True, torque=True),
-    "double-relative": _entry(double_pendulum, "planar chain conservative"),
-    "double-absolute-friction-torque": _entry(double_pendulum, "planar chain friction actuated",
-                                              angles="absolute", friction=True, torque=True),
-    "chain3-relative-friction": _entry(pendulum_chain, "planar chain friction",
-                                       n=3, friction=True),
-    "chain3-absolute-torque": _entry(pendulum_chain, "planar chain conservative actuated",
-                                     n=3, angles="absolute", torque=True),
-    "furuta-motor": _entry(furuta_pendulum, "spatial chain friction actuated"),
-    "furuta-motor-gear": _entry(furuta_pendulum, "spatial chain friction actuated", gear=True),
-    "furuta-torque-frictionless": _entry(furuta_pendulum, "spatial chain conservative actuated",
-                                         actuator="torque", friction=False),
-    "furuta-free": _entry(furuta_pendulum, "spatial chain conservative",
-                          actuator=None, friction=False),
-    "four-bar": _entry(four_bar, "planar closed-loop actuated conservative"),
-    "3-RRR": _entry(three_rrr, "planar closed-loop parallel actuated conservative"),
-    "3-PRR": _entry(three_prr, "planar closed-loop parallel actuated conservative"),
-    "3-RPR": _entry(three_rpr, "planar closed-loop parallel actuated conservative"),
-    "vehicle": _entry(vehicle, "planar vehicle actuated friction"),
-}
+def add_helper(function: Callable, *, family: str) -> None:
+    """Make ``function`` public under its own name beside the builders (idempotent)."""
+    _claim(function.__name__, function, family)
+    HELPERS[function.__name__] = (function, family)
+
+
+def _claim(name, function, family):
+    taken = public().get(name)
+    if taken is not None and taken is not function:
+        raise ValueError(f"the public name {name!r} is taken already by another function "
+                         f"(registering the {family} family).")
+
+
+def builders() -> dict:
+    """Public name -> builder, once per builder, in the catalogue's order."""
+    return {entry.name: entry.builder for entry in CATALOGUE.values()}
+
+
+def public() -> dict:
+    """Every public name of the registry: the builders, then the families' helpers."""
+    return {**builders(), **{name: function for name, (function, _) in HELPERS.items()}}
+
+
+def builder(name) -> Callable:
+    """The public function ``name`` of the registry (the grader's whitelist).
+
+    Examples
+    --------
+    >>> builder("four_bar").__name__
+    'four_bar'
+    >>> builder("os.system")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: 'os.system' is not a model of course_lib.models (known: double_pendulum, ...).
+    """
+    names = public()
+    if not isinstance(name, str) or name not in names:
+        raise ValueError(f"{name!r} is not a model of course_lib.models "
+                         f"(known: {', '.join(sorted(names))}).")
+    return names[name]
+
+
+def publish(namespace: dict) -> None:
+    """Bind every public name of the registry in a module's ``namespace`` and its ``__all__``.
+
+    The face does it for ``course_lib`` and ``course_lib.models`` once the families registered.
+    """
+    names = public()
+    namespace.update(names)
+    listed = namespace.setdefault("__all__", [])
+    listed += [name for name in names if name not in listed]
 
 
 def ids(*tags) -> list:

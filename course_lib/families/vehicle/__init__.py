@@ -6,7 +6,8 @@
   rate, the raw DAE's rank) with their plausible wrong values;
 * :mod:`.mutations` -- the vehicle provider's mistakes (heights and the track confused).
 
-:func:`register` adds the quantities and the mistakes to the core's tables. The old import paths
+:func:`register` adds the catalogue entry (and ``vehicle_dae`` as a public helper), the
+quantities and the mistakes to the core's tables. The old import paths
 (``course_lib.models.vehicle``, ``course_lib.check.vehicle``,
 ``course_lib.models.mutations.vehicle``) re-export from here.
 """
@@ -20,11 +21,14 @@ NAME = "vehicle"
 
 
 def register() -> None:
-    """Add the vehicle's quantities and its provider of mistakes to the generic tables."""
+    """Add the vehicle's model, quantities and provider of mistakes to the generic tables."""
     # in the function: see course_lib.families.families (the core is loaded by now)
     from ...check.analysis import QUANTITIES
+    from ...models.catalogue import add, add_helper
     from ...models.mutations import register_provider
     from . import check, mutations
+    add("vehicle", vehicle, "planar vehicle actuated friction", family=NAME)
+    add_helper(vehicle_dae, family=NAME)
     QUANTITIES.update(check.QUANTITIES)
     register_provider("vehicle", about="wheeled vehicles (nonholonomic constraints)",
                       families=mutations.FAMILIES, mistakes=mutations.vehicle_mutations)

@@ -1,0 +1,64 @@
+"""The families not moved into a folder of their own yet, registered from this one place.
+
+Until its move (docs/LAYOUT.md, "Order of the remaining moves") each family below keeps its
+builders where they are and registers its catalogue entries from here, so that the registry
+(:mod:`course_lib.models.catalogue`) has one source of truth. A move replaces the family's
+stand-in here by the ``register()`` of its folder:
+
+* :data:`PENDULUM` -- ``models/pendulum.py``, step 5 (pendulum chains);
+* :data:`FURUTA` -- ``models/furuta.py``, step 4 (Furuta);
+* :data:`FOUR_BAR` -- ``models/four_bar.py``, step 6 (four-bar);
+* :data:`PLATFORMS` -- ``models/parallel.py``, step 7 (platforms).
+"""
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+from ..models.catalogue import add
+from ..models.four_bar import four_bar
+from ..models.furuta import furuta_pendulum
+from ..models.parallel import three_prr, three_rpr, three_rrr
+from ..models.pendulum import double_pendulum, pendulum_chain, single_pendulum
+
+__all__ = ["PENDULUM", "FURUTA", "FOUR_BAR", "PLATFORMS"]
+
+
+def _pendulum() -> None:
+    family = "pendulum"
+    add("single", single_pendulum, "planar chain conservative", family=family)
+    add("single-friction-torque", single_pendulum, "planar chain friction actuated",
+        family=family, friction=True, torque=True)
+    add("double-relative", double_pendulum, "planar chain conservative", family=family)
+    add("double-absolute-friction-torque", double_pendulum, "planar chain friction actuated",
+        family=family, angles="absolute", friction=True, torque=True)
+    add("chain3-relative-friction", pendulum_chain, "planar chain friction", family=family,
+        n=3, friction=True)
+    add("chain3-absolute-torque", pendulum_chain, "planar chain conservative actuated",
+        family=family, n=3, angles="absolute", torque=True)
+
+
+def _furuta() -> None:
+    family = "furuta"
+    add("furuta-motor", furuta_pendulum, "spatial chain friction actuated", family=family)
+    add("furuta-motor-gear", furuta_pendulum, "spatial chain friction actuated", family=family,
+        gear=True)
+    add("furuta-torque-frictionless", furuta_pendulum, "spatial chain conservative actuated",
+        family=family, actuator="torque", friction=False)
+    add("furuta-free", furuta_pendulum, "spatial chain conservative", family=family,
+        actuator=None, friction=False)
+
+
+def _four_bar() -> None:
+    add("four-bar", four_bar, "planar closed-loop actuated conservative", family="four_bar")
+
+
+def _platforms() -> None:
+    for key, build in (("3-RRR", three_rrr), ("3-PRR", three_prr), ("3-RPR", three_rpr)):
+        add(key, build, "planar closed-loop parallel actuated conservative", family="platforms")
+
+
+#: the stand-ins, each with the NAME and register() a family's folder has
+PENDULUM = SimpleNamespace(NAME="pendulum", register=_pendulum)
+FURUTA = SimpleNamespace(NAME="furuta", register=_furuta)
+FOUR_BAR = SimpleNamespace(NAME="four_bar", register=_four_bar)
+PLATFORMS = SimpleNamespace(NAME="platforms", register=_platforms)
