@@ -34,7 +34,8 @@ FLOORS = (
     ("equations", ("course_lib.eom", "course_lib.constrained")),
     ("model", ("course_lib.models.__init__", "course_lib.models.base",
                "course_lib.models.coordinates", "course_lib.models.catalogue",
-               "course_lib.models.mutations.base", "course_lib.models.mutations.core")),
+               "course_lib.models.mutations.__init__", "course_lib.models.mutations.base",
+               "course_lib.models.mutations.core")),
     ("codegen", ("course_lib.codegen",)),
     ("statespace", ("course_lib.statespace",)),
     ("simulation", ("course_lib.simulate", "course_lib.dae")),
@@ -57,9 +58,9 @@ FLOORS = (
                 "course_lib.check.closed_loop", "course_lib.check.platform",
                 "course_lib.check.platform_dynamics", "course_lib.check.vehicle",
                 "course_lib.viz.platform")),
-    # what lists every family: the mistakes' aggregator, the families' list (the catalogue,
-    # filled by register(), and models/__init__ stand on the model floor)
-    ("registry", ("course_lib.models.mutations.__init__", "course_lib.families.__init__")),
+    # what lists every family: the families' list (the catalogue and the mistakes' table, filled
+    # by register(), stand on the model floor)
+    ("registry", ("course_lib.families.__init__",)),
     ("grading", ("course_lib.grading", "course_lib.notebooks", "course_lib.release")),
     ("face", ("course_lib.__init__", "course_lib.cli")),
 )
@@ -74,19 +75,6 @@ KNOWN_UPWARD = {
         "platform kinds wired in by hand: platforms family register() (platforms step)",
     ("course_lib.check.kinds", "course_lib.check.platform_dynamics"):
         "platform kinds wired in by hand: platforms family register() (platforms step)",
-    ("course_lib.check.derived", "course_lib.models.mutations"):
-        "mistakes through the aggregator: read the provider table (registry step)",
-    ("course_lib.check.diagnose", "course_lib.models.mutations"):
-        "mistakes through the aggregator: read the provider table (registry step)",
-    ("course_lib.check.dynamics", "course_lib.models.mutations"):
-        "mistakes through the aggregator: read the provider table (registry step)",
-    ("course_lib.families.vehicle", "course_lib.models.mutations"):
-        "register_provider lives in the aggregator, which still imports the other providers "
-        "(registry step: the provider table drops to the model floor)",
-    ("course_lib.check.poles", "course_lib.models.mutations"):
-        "mistakes through the aggregator: read the provider table (registry step)",
-    ("course_lib.check.reference", "course_lib.models.mutations"):
-        "mistakes through the aggregator: read the provider table (registry step)",
     ("course_lib.codegen.adaptive", "course_lib.simulate"):
         "time-span checks borrowed from simulate: move them to stepping (codegen step)",
     ("course_lib.viz", "course_lib.viz.platform"):
@@ -134,9 +122,6 @@ KNOWN_PRIVATE = {
         "cell source helpers: public in grading (grading step)",
     ("course_lib.models.mutations", "course_lib.models.mutations.base", "_Words _angles _subs"):
         "the mistakes' core helpers: public in mutations.base (registry step)",
-    ("course_lib.models.mutations", "course_lib.models.mutations.chain",
-     "_all_links _angle_convention _gravity_mutations _inertia_mutations"):
-        "chain provider called by hand: pendulum family register() (pendulum step)",
     ("course_lib.models.mutations", "course_lib.models.mutations.core",
      "_coriolis_mutations _energy_mutations _order_mutations _sign_and_load_mutations "
      "_trig_mutations"):

@@ -235,6 +235,23 @@ def test_every_model_declares_its_topology():
         _replace(model("double"), topology=("ring",))
 
 
+def test_the_families_register_the_providers_in_the_order_of_the_mistakes():
+    from course_lib import families
+    from course_lib.models import mutations
+    order = lambda: {place: [name for name, _, _ in rows]  # noqa: E731
+                     for place, rows in mutations._CONTRIBUTIONS.items()}
+    assert list(PROVIDERS) == ["core", "serial_chain", "spatial", "closed_loop",
+                               "parallel_platform", "vehicle"]
+    before = order(), {k: dict(v) for k, v in PROVIDERS.items()}
+    assert before[0] == {"inertia": ["serial_chain", "spatial"], "gravity": ["serial_chain"],
+                         "core": ["core"],
+                         "mechanism": ["closed_loop", "parallel_platform", "vehicle"]}
+    families.register_all()   # idempotent
+    assert (order(), {k: dict(v) for k, v in PROVIDERS.items()}) == before
+    with pytest.raises(ValueError, match="the places are"):
+        mutations.contribute("core", lambda W, model: [], place="first")
+
+
 @pytest.mark.parametrize("name", ["double", "chain3"])
 def test_a_closed_loop_gets_no_chain_mistakes(name):
     loop = _replace(model(name), topology=("closed_loop",))

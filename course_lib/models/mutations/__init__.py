@@ -46,8 +46,6 @@ from __future__ import annotations
 from dataclasses import replace
 
 from .base import KINDS, Mutation, _angles, _subs, _Words, combine
-from .closed_loop import FAMILIES as CLOSED_LOOP_FAMILIES, closed_loop_mutations
-from .chain import _all_links, _angle_convention, _gravity_mutations, _inertia_mutations
 from .core import (
     _coriolis_mutations,
     _energy_mutations,
@@ -55,11 +53,9 @@ from .core import (
     _sign_and_load_mutations,
     _trig_mutations,
 )
-from .spatial import spatial_mutations
-from .parallel_platform import FAMILIES, platform_mutations
 
-__all__ = ["Mutation", "catalogue", "combine", "providers", "register_provider", "KINDS",
-           "PROVIDERS"]
+__all__ = ["Mutation", "catalogue", "combine", "providers", "register_provider", "contribute",
+           "KINDS", "PLACES", "PROVIDERS"]
 
 #: Who contributes which mistakes. ``core`` applies to every model (gravity, signs, inputs,
 #: friction, the Coriolis terms, the factor 1/2 of T, trigonometry, small angles, the order of
@@ -67,39 +63,58 @@ __all__ = ["Mutation", "catalogue", "combine", "providers", "register_provider",
 #: ``Model.topology`` names them, because their stories are told in the terms of that topology
 #: (joints in series, a link's end, relative angles). A model that declares none of them gets the
 #: core mistakes and otherwise the entry-level message, never another topology's story. The
-#: families of ``course_lib/families/`` add theirs with :func:`register_provider`.
-PROVIDERS = {
-    "core": {"about": "any mechanism", "families": ()},
-    "serial_chain": {
-        "about": "links in series from a fixed base, each turning about the joint before it",
-        "families": ("inertia_diag_only", "point_mass", "com_midpoint", "rod_about_end",
-                     "uniform_rod", "parallel_axis_missing", "parallel_axis_twice",
-                     "weight_at_end", "height_misses_length", "velocity_misses_length",
-                     "angles_absolute", "angles_relative", "coupling_half", "coupling_sign",
-                     "reaction_torque_missing")},
-    "spatial": {"about": "bodies turning about more than one axis (full inertia tensors)",
-                "families": ("products_of_inertia_missing", "inertia_scalar",
-                             "inertia_axes_swapped", "sin2_cos2_swapped", "back_emf_missing",
-                             "inertia_moment_missing", "rotor_inertia_missing")},
-    "closed_loop": {"about": "closed kinematic loops (dependent coordinates, constraints)",
-                    "families": CLOSED_LOOP_FAMILIES},
-    "parallel_platform": {"about": "a platform carried by several legs", "families": FAMILIES},
-}
-_PROVIDER_OF = {family: name for name, entry in PROVIDERS.items() for family in entry["families"]}
-#: provider -> its function ``model -> [Mutation, ...]``, for the providers registered by a family
-_REGISTERED = {}
+#: families add theirs with :func:`register_provider` (``import course_lib`` registers them).
+PROVIDERS = {"core": {"about": "any mechanism", "families": ()}}
+_PROVIDER_OF = {}
+#: Where a contribution stands in :func:`catalogue`'s order, most classic first: a body's
+#: inertia, then gravity and the angle convention, then the core's own mistakes (Coriolis, the
+#: energies, signs and loads, trigonometry, the order of the coordinates), then the mechanism's.
+PLACES = ("inertia", "gravity", "core", "mechanism")
 
 
-def register_provider(name, *, about, families, mistakes) -> None:
+def _core(W, model):
+    return (_coriolis_mutations(W) + _energy_mutations(W)
+            + _sign_and_load_mutations(W, model.eom, model)
+            + _trig_mutations(W, _angles(model.eom)) + _order_mutations(W))
+
+
+#: place -> [(provider, every model?, function(W, model) -> [Mutation, ...]), ...], in the order
+#: of registration within a place (:func:`contribute`)
+_CONTRIBUTIONS = {place: [] for place in PLACES}
+_CONTRIBUTIONS["core"].append(("core", True, _core))
+
+
+def register_provider(name, *, about, families, mistakes=None) -> None:
     """Add a family's provider of mistakes (the ``register()`` protocol of docs/LAYOUT.md).
 
-    ``families`` are the keys of its mistakes (without ``[i]``), ``mistakes(model)`` returns
-    them for a model whose ``topology`` names ``name``; they follow the built-in providers' in
-    :func:`catalogue`, in the order of registration. Registering again replaces the entry.
+    ``families`` are the keys of its mistakes (without ``[i]``); ``mistakes(model)``, when given,
+    returns them for a model whose ``topology`` names ``name``, after the core's (place
+    ``"mechanism"``, in the order of registration; :func:`contribute` for another place).
+    Registering again replaces the entry.
     """
     PROVIDERS[name] = {"about": about, "families": tuple(families)}
     _PROVIDER_OF.update({family: name for family in families})
-    _REGISTERED[name] = mistakes
+    if mistakes is not None:
+        contribute(name, lambda W, model: mistakes(model))
+
+
+def contribute(provider, function, *, place="mechanism", every_model=False) -> None:
+    """Add ``function(W, model) -> [Mutation, ...]`` of ``provider`` at ``place`` of the order.
+
+    It runs for the models whose topology names ``provider``, or for every model when
+    ``every_model`` (its mistakes are then kept by the provider their key belongs to). A second
+    contribution of the same provider at the same place replaces the first.
+    """
+    if place not in PLACES:
+        raise ValueError(f"unknown place {place!r} of the mistakes' order; the places are "
+                         f"{PLACES}.")
+    rows = _CONTRIBUTIONS[place]
+    row = (provider, every_model, function)
+    mine = [i for i, (name, _, _) in enumerate(rows) if name == provider]
+    if mine:
+        rows[mine[0]] = row
+    else:
+        rows.append(row)
 
 
 def _provider_of(key):
@@ -148,28 +163,12 @@ def catalogue(model) -> tuple:
     and M[1, 1].
     """
     W = _Words(model)
-    links = tuple(model.links)
-    angles = _angles(model.eom)
-    out = []
-    inertia = _inertia_mutations(W, links)
-    out += _all_links(inertia, links, W)
-    out += inertia
     active = set(providers(model))
-    if "spatial" in active:
-        out += spatial_mutations(W, model)
-    out += _gravity_mutations(W, links, model.gravity)
-    out += _angle_convention(model, W)
-    out += _coriolis_mutations(W)
-    out += _energy_mutations(W)
-    out += _sign_and_load_mutations(W, model.eom, model)
-    out += _trig_mutations(W, angles)
-    out += _order_mutations(W)
-    out += platform_mutations(W, model)
-    if "closed_loop" in active:
-        out += closed_loop_mutations(model, W)
-    for name, mistakes in _REGISTERED.items():
-        if name in active:
-            out += mistakes(model)
+    out = []
+    for place in PLACES:
+        for provider, every_model, function in _CONTRIBUTIONS[place]:
+            if every_model or provider in active:
+                out += function(W, model)
     normalised = []
     for mut in out:
         provider = _provider_of(mut.key)

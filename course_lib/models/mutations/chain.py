@@ -4,13 +4,34 @@ Generated from ``model.links`` (mass, inertia, centre of mass and length of each
 forgotten, point masses, the centre of mass at mid-length, the parallel-axis term, weights, the
 heights and velocities of the links below a joint, relative vs absolute angles. Which of them a
 model gets is decided by :data:`course_lib.models.mutations.PROVIDERS` (the per-body inertia and
-weight are core, the chain stories need ``"serial_chain"`` in ``Model.topology``).
+weight are core, the chain stories, :data:`FAMILIES`, need ``"serial_chain"`` in
+``Model.topology``). :func:`inertia_mutations` and :func:`gravity_mutations` are the two
+contributions to the aggregator's order (``course_lib/families/unmoved.py`` registers them).
 """
 from __future__ import annotations
 
 import sympy as sp
 
 from .base import _GRAVITY, _KINETIC, KINDS, Mutation, _square, _symbols
+
+#: Every family the serial-chain provider contributes (PROVIDERS["serial_chain"]); the others
+#: of this module are core mistakes
+FAMILIES = ("inertia_diag_only", "point_mass", "com_midpoint", "rod_about_end", "uniform_rod",
+            "parallel_axis_missing", "parallel_axis_twice", "weight_at_end",
+            "height_misses_length", "velocity_misses_length", "angles_absolute",
+            "angles_relative", "coupling_half", "coupling_sign", "reaction_torque_missing")
+
+
+def inertia_mutations(W, model) -> list:
+    """A body's inertia and mass distribution mistaken, per link and for all links at once."""
+    links = tuple(model.links)
+    inertia = _inertia_mutations(W, links)
+    return _all_links(inertia, links, W) + inertia
+
+
+def gravity_mutations(W, model) -> list:
+    """Gravity and the heights of the links mistaken, then the other angle convention."""
+    return _gravity_mutations(W, tuple(model.links), model.gravity) + _angle_convention(model, W)
 
 
 def _inertia_mutations(W, links):

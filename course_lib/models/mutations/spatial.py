@@ -30,6 +30,11 @@ from .base import Mutation
 
 __all__: list = []
 
+#: Every family the spatial provider contributes (PROVIDERS["spatial"])
+FAMILIES = ("products_of_inertia_missing", "inertia_scalar", "inertia_axes_swapped",
+            "sin2_cos2_swapped", "back_emf_missing", "inertia_moment_missing",
+            "rotor_inertia_missing")
+
 _AXES = "xyz"
 
 
