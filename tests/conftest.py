@@ -4,8 +4,9 @@ The model catalogue
 -------------------
 The model-generic tests run over the library's registry,
 :data:`course_lib.models.catalogue.CATALOGUE` (an id, the builder with its options, and tags
-saying what the model is; tests/test_catalogue.py checks every tag against the model). A new
-model is added there once and every test that takes the ``catalogue_model`` fixture runs on it,
+saying what the model is, and the family that registered it; tests/test_catalogue.py checks
+every tag against the model). A new model is added once, by its family's ``register()``
+(``catalogue.add``), and every test that takes the ``catalogue_model`` fixture runs on it,
 every family included (pendulums, Furuta, four-bar, platforms, vehicle). Use::
 
     def test_something(catalogue_model):                 # every entry
