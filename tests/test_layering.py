@@ -120,19 +120,11 @@ KNOWN_PRIVATE = {
         "cell source helpers: public in grading (grading step)",
     ("course_lib.grading.provenance", "course_lib.grading.execute", "_python"):
         "cell source helpers: public in grading (grading step)",
-    ("course_lib.models.mutations", "course_lib.models.mutations.base", "_Words _angles _subs"):
-        "the mistakes' core helpers: public in mutations.base (registry step)",
-    ("course_lib.models.mutations", "course_lib.models.mutations.core",
-     "_coriolis_mutations _energy_mutations _order_mutations _sign_and_load_mutations "
-     "_trig_mutations"):
-        "core provider called by hand: one public core_mutations (registry step)",
     ("course_lib.models.mutations.chain", "course_lib.models.mutations.base",
      "_GRAVITY _KINETIC _square _symbols"):
         "the mistakes' core helpers: public in mutations.base (pendulum step)",
     ("course_lib.models.mutations.closed_loop", "course_lib.models.mutations.base", "_KINETIC"):
         "the mistakes' core helpers: public in mutations.base (four-bar step)",
-    ("course_lib.models.mutations.core", "course_lib.models.mutations.base", "_DYNAMIC _name"):
-        "the mistakes' core helpers: public in mutations.base (registry step)",
     ("course_lib.kinematics.workspace", "course_lib.kinematics.parallel",
      "_ROUND _geometry _ik _measures"):
         "the platforms' kinematics internals: one family folder, public there (platforms step)",

@@ -45,14 +45,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from .base import KINDS, Mutation, _angles, _subs, _Words, combine
-from .core import (
-    _coriolis_mutations,
-    _energy_mutations,
-    _order_mutations,
-    _sign_and_load_mutations,
-    _trig_mutations,
-)
+from .base import KINDS, Mutation, Words, combine, plain_subs
+from .core import core_mutations
 
 __all__ = ["Mutation", "catalogue", "combine", "providers", "register_provider", "contribute",
            "KINDS", "PLACES", "PROVIDERS"]
@@ -72,16 +66,10 @@ _PROVIDER_OF = {}
 PLACES = ("inertia", "gravity", "core", "mechanism")
 
 
-def _core(W, model):
-    return (_coriolis_mutations(W) + _energy_mutations(W)
-            + _sign_and_load_mutations(W, model.eom, model)
-            + _trig_mutations(W, _angles(model.eom)) + _order_mutations(W))
-
-
 #: place -> [(provider, every model?, function(W, model) -> [Mutation, ...]), ...], in the order
 #: of registration within a place (:func:`contribute`)
 _CONTRIBUTIONS = {place: [] for place in PLACES}
-_CONTRIBUTIONS["core"].append(("core", True, _core))
+_CONTRIBUTIONS["core"].append(("core", True, core_mutations))
 
 
 def register_provider(name, *, about, families, mistakes=None) -> None:
@@ -162,7 +150,7 @@ def catalogue(model) -> tuple:
     I2*(theta1_dot + theta2_dot)**2/2 to the kinetic energy, so I2 appears in M[0, 0], M[0, 1]
     and M[1, 1].
     """
-    W = _Words(model)
+    W = Words(model)
     active = set(providers(model))
     out = []
     for place in PLACES:
@@ -174,6 +162,7 @@ def catalogue(model) -> tuple:
         provider = _provider_of(mut.key)
         if provider not in active:
             continue
-        normalised.append(replace(mut, subs=_subs(mut.subs), provider=provider,
-                                  piece_subs={p: _subs(s) for p, s in mut.piece_subs.items()}))
+        pieces = {p: plain_subs(s) for p, s in mut.piece_subs.items()}
+        normalised.append(replace(mut, subs=plain_subs(mut.subs), provider=provider,
+                                  piece_subs=pieces))
     return tuple(normalised)

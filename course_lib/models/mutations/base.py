@@ -11,11 +11,12 @@ import sympy as sp
 
 from ...symbols import to_plain
 
-__all__ = ["Mutation", "combine", "KINDS"]
+__all__ = ["Mutation", "combine", "KINDS", "DYNAMIC", "Words", "plain_name", "plain_subs",
+           "trig_angles"]
 
 KINDS = frozenset({"mass_matrix", "forcing", "kinetic_energy", "potential_energy", "equations",
                    "linearization", "gravity", "coriolis", "output"})
-_DYNAMIC = frozenset({"forcing", "equations", "linearization", "output"})
+DYNAMIC = frozenset({"forcing", "equations", "linearization", "output"})
 _KINETIC = ("M", "Cor", "Cen", "Mc")
 _GRAVITY = ("G", "V", "Glin", "V2")
 
@@ -72,14 +73,16 @@ class Mutation:
     coordinate_map: tuple | None = None
 
 
-def _name(x) -> str:
+def plain_name(x) -> str:
+    """The plain name of a symbol or a function of time (``theta1(t)`` -> ``"theta1"``)."""
     if isinstance(x, str):
         return x
     return str(to_plain(x))
 
 
-def _subs(mapping) -> dict:
-    return {_name(k): sp.sympify(v) for k, v in mapping.items()}
+def plain_subs(mapping) -> dict:
+    """A substitution with plain names for keys and SymPy values."""
+    return {plain_name(k): sp.sympify(v) for k, v in mapping.items()}
 
 
 def _symbols(x) -> list:
@@ -137,7 +140,7 @@ def combine(first: Mutation, second: Mutation) -> Mutation | None:
 
 
 # --- wording helpers ----------------------------------------------------------------------
-class _Words:
+class Words:
     """Names and phrases of one model, for the explanations."""
 
     def __init__(self, model):
@@ -145,8 +148,8 @@ class _Words:
         self.model = model
         self.eom = eom
         self.n = eom.n
-        self.q = [_name(q) for q in eom.q]
-        self.rate = [_name(u) for u in eom.u]
+        self.q = [plain_name(q) for q in eom.q]
+        self.rate = [plain_name(u) for u in eom.u]
         self.single = len(model.links) == 1
         self._M = eom.mass_matrix
         self._T_plain = None
@@ -218,7 +221,7 @@ class _Words:
         return None
 
     def coordinate_index(self, coordinate):
-        name = _name(coordinate)
+        name = plain_name(coordinate)
         return self.q.index(name) if name in self.q else None
 
 
@@ -226,7 +229,7 @@ def _square(text):
     return f"{text}**2" if text.isidentifier() else f"({text})**2"
 
 
-def _angles(eom) -> list:
+def trig_angles(eom) -> list:
     """The coordinates that enter through trigonometric functions (angles)."""
     found = set()
     exprs = list(eom.mass_matrix) + list(eom.forcing)

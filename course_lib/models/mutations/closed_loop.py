@@ -79,7 +79,7 @@ def closed_loop_mutations(model, W) -> list:
     ----------
     model : Model
         A model whose topology names ``"closed_loop"``.
-    W : course_lib.models.mutations.base._Words
+    W : course_lib.models.mutations.base.Words
         Its wording helper.
 
     Returns

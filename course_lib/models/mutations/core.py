@@ -7,7 +7,17 @@ import itertools
 
 import sympy as sp
 
-from .base import _DYNAMIC, KINDS, Mutation, _name
+from .base import DYNAMIC, KINDS, Mutation, plain_name, trig_angles
+
+__all__ = ["core_mutations"]
+
+
+def core_mutations(W, model) -> list:
+    """The core's own mistakes, in their order: the Coriolis terms, the energies, signs and loads
+    (inputs, friction), trigonometry and small angles, the order of the coordinates."""
+    return (_coriolis_mutations(W) + _energy_mutations(W)
+            + _sign_and_load_mutations(W, model.eom, model)
+            + _trig_mutations(W, trig_angles(model.eom)) + _order_mutations(W))
 
 
 def _trig_mutations(W, angles):
@@ -65,7 +75,7 @@ def _coriolis_mutations(W):
     if W.n < 2:
         return []
     a, b = W.rate[0], W.rate[1]
-    dyn = _DYNAMIC - {"linearization"} | {"coriolis"}
+    dyn = DYNAMIC - {"linearization"} | {"coriolis"}
     zero = lambda P: 0 * P["Cor"]  # noqa: E731
     return [
         Mutation("coriolis_missing", "the Coriolis and centrifugal terms (products of the rates) "
@@ -160,19 +170,19 @@ def _sign_and_load_mutations(W, eom, model):
                     "The forcing is what stands on the right of M q'' = forcing: every term "
                     "changes sign when it crosses the equals sign.", "sign",
                     transform=lambda P, env: {k: -P[k] for k in ("Cor", "Cen", "G", "Fr", "Act")},
-                    kinds=_DYNAMIC - {"linearization"}, combinable=True)]
-    inputs = [_name(r) for r in eom.inputs]
+                    kinds=DYNAMIC - {"linearization"}, combinable=True)]
+    inputs = [plain_name(r) for r in eom.inputs]
     if inputs:
         names = ", ".join(inputs)
         out += [Mutation("inputs_missing", f"the inputs ({names}) are missing",
                          f"The actuator inputs {names} do work on the system: their generalized "
                          "forces B r belong on the right-hand side.", "inputs",
-                         transform=lambda P, env: {"Act": 0 * P["Act"]}, kinds=_DYNAMIC,
+                         transform=lambda P, env: {"Act": 0 * P["Act"]}, kinds=DYNAMIC,
                          combinable=True),
                 Mutation("input_sign", f"the inputs ({names}) have the wrong sign",
                          "A torque that drives a joint forward appears with + on the right-hand "
                          "side (in the forcing).", "inputs",
-                         transform=lambda P, env: {"Act": -P["Act"]}, kinds=_DYNAMIC)]
+                         transform=lambda P, env: {"Act": -P["Act"]}, kinds=DYNAMIC)]
     B = eom.actuation if inputs else None
     coupled = B is not None and B.shape == (W.n, W.n) and any(
         B[i, j] != 0 for i in range(W.n) for j in range(W.n) if i != j)
@@ -185,7 +195,7 @@ def _sign_and_load_mutations(W, eom, model):
                                        "coordinate (the reaction on the link before is missing)",
             "A joint torque acts between two links: on the link it drives and, with the opposite "
             "sign, on the link before it; with absolute angles it appears in both equations.",
-            "inputs", transform=own_joint, kinds=_DYNAMIC))
+            "inputs", transform=own_joint, kinds=DYNAMIC))
 
     def divided(P, env):
         import numpy as np
@@ -214,17 +224,17 @@ def _sign_and_load_mutations(W, eom, model):
             "Q, the work of the inputs and of the friction per unit of each coordinate, stands "
             "on the right of d/dt(dL/dq') - dL/dq = Q: moved to the left it changes sign.",
             "inputs", transform=lambda P, env: {"Act": -P["Act"], "Fr": -P["Fr"]},
-            kinds=_DYNAMIC))
+            kinds=DYNAMIC))
     if friction:
         out += [Mutation("friction_missing", "the friction terms are missing",
                          "Viscous friction at a joint gives -b times the joint's relative rate on "
                          "the right-hand side.", "friction",
-                         transform=lambda P, env: {"Fr": 0 * P["Fr"]}, kinds=_DYNAMIC,
+                         transform=lambda P, env: {"Fr": 0 * P["Fr"]}, kinds=DYNAMIC,
                          combinable=True),
                 Mutation("friction_sign", "the friction terms have the wrong sign (friction "
                                           "feeds energy in)",
                          "Friction opposes the motion: -b times the joint rate in the forcing.",
-                         "friction", transform=lambda P, env: {"Fr": -P["Fr"]}, kinds=_DYNAMIC)]
+                         "friction", transform=lambda P, env: {"Fr": -P["Fr"]}, kinds=DYNAMIC)]
     return out
 
 

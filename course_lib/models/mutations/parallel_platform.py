@@ -45,7 +45,7 @@ def platform_mutations(W, model) -> list:
 
     Parameters
     ----------
-    W : course_lib.models.mutations.base._Words
+    W : course_lib.models.mutations.base.Words
         The wording helper of the model (unused but for the catalogue's uniform call).
     model : Model
         A model whose ``topology`` holds ``"parallel_platform"``.
