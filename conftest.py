@@ -96,6 +96,28 @@ SLOW_TESTS = (
     "test_vehicle.py::test_numeric_elimination_equals_the_symbolic_one",
     "test_diagnosis_margin.py::test_a_missing_inertia_term_is_not_numbers",
     "test_stage06_check.py::test_rounding_that_barely_changes_the_loop_passes_and_one_percent_fails",
+    # second measurement (-n 2 --durations=0, tests of 2 s and more per function in all)
+    "test_parallel.py::test_constant_inputs_work_energy_balance_under_gravity",
+    "test_parallel.py::test_cut_open_tree_agrees_with_pinocchio",
+    "test_tiers.py::test_the_stream_option_deselects_the_other_streams_items",
+    "test_tiers.py::test_a_kernel_started_outside_the_kernel_tier_fails_with_the_fix",
+    "test_graded_as_seen.py::test_grade_is_the_verdict_seen",
+    "test_solvers.py::test_compiled_adaptive_takes_scipys_steps",
+    "test_statespace.py::test_reduced_accelerations_agree_with_the_saddle_point_solve",
+    "test_statespace.py::test_a_constrained_model_simulates_through_statespace_*",
+    "test_viz.py::test_animation_is_small_html_with_one_image_per_frame",
+    "test_pendulum.py::test_chain_agrees_with_pinocchio",
+    "test_stage06_claims.py::test_the_hanging_gain_lets_the_pendulum_fall_*",
+    "test_soundness_stage04_06.py::test_platform_jacobian_soundness",
+    "test_soundness_stage04_06.py::test_lqr_gain_soundness",
+    "test_diagnosis_margin.py::test_the_permuted_state_and_the_transpose_are_named",
+    "test_stage04_claims.py::test_torques_grow_like_one_over_det_a_and_change_sign",
+    "test_kinematics_parallel.py::test_number_of_assembly_modes_equals_the_real_roots_*",
+    "test_mutations.py::test_numeric_split_matches_the_symbolic_one",
+    "test_fastimport.py::test_nbformat_validates_without_the_iri_checker",
+    "test_stage04_checks.py::test_leg_ik_slider_of_the_3prr",
+    "test_codegen.py::test_c_source_compiles_and_matches_python",
+    "test_release.py::test_release_command_writes_and_reports",
 )
 # fixtures (tests/conftest.py) that execute notebooks: a test using one is a kernel test
 KERNEL_FIXTURES = {"solution_records", "solution_assignment", "run_notebook"}
