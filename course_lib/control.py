@@ -697,8 +697,8 @@ def performance_grid(plant_, controller, kp, kd, *, x0, T=5.0, dt=1e-3, Q, R,
     input clipped to ``+-limit``.
 
     Written here, not with :func:`scipy.integrate.solve_ivp`: the grid is hundreds of independent
-    closed loops, which solve_ivp integrates one at a time (about a minute for 30 x 30); this
-    integrates them together, as one NumPy batch, with the classical fixed-step Runge-Kutta
+    closed loops, which solve_ivp integrates one at a time (30 to 45 times slower for 30 x 30:
+    benchmarks/bench_gain_grid.py); this integrates them together, as one NumPy batch, with the classical fixed-step Runge-Kutta
     method at ``dt`` (1 ms, well below the closed loops' time constants). On sample pairs that
     hold and that do not, tests/test_control.py finds the same verdict as solve_ivp at rtol 1e-10
     and ``1/J`` within 0.1 % (the clipped input's kinks cost the fixed step its order there).
