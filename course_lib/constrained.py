@@ -38,7 +38,7 @@ from sympy.physics import mechanics as me
 
 from .symbols import t, time_functions, to_plain
 
-__all__ = ["AugmentedEOM", "multipliers"]
+__all__ = ["AugmentedEOM", "multipliers", "EOMError", "is_constrained"]
 
 # A velocity-constraint Jacobian this badly conditioned at random states is structurally singular.
 _SINGULAR = 1e-10
@@ -139,8 +139,18 @@ class AugmentedEOM:
 
 
 # --- helpers ---------------------------------------------------------------------------------------
+class EOMError(ValueError):
+    """Equations that cannot be formed or split as asked (defined here, below :mod:`eom`, which
+    hands it on as ``course_lib.eom.EOMError``: the constrained forms raise it too)."""
+
+
+def is_constrained(system) -> bool:
+    """Whether a SymPy ``System`` has dependent coordinates or speeds or any constraint."""
+    return bool(len(system.q_dep) or len(system.u_dep) or len(system.holonomic_constraints)
+                or len(system.nonholonomic_constraints) or len(system.velocity_constraints))
+
+
 def _error(message):
-    from .eom import EOMError
     return EOMError(message)
 
 
@@ -348,8 +358,7 @@ def augmented_form(model, *, reduce=True):
     four-bar's pin forces) does not form the reduced equations. None for an open chain, and
     when the System has no augmented form (rolling built into the kinematics).
     """
-    from .eom import EOMError, _constrained
-    if not _constrained(model.system):
+    if not is_constrained(model.system):
         return None
     if model._eom is None and not reduce:
         if "_augmented" not in model.derived:

@@ -57,14 +57,10 @@ from sympy.physics import mechanics as me
 from sympy.physics.vector.printing import vlatex
 
 from . import constrained as _con
-from .constrained import AugmentedEOM
+from .constrained import AugmentedEOM, EOMError, is_constrained
 from .symbols import t, time_functions, to_dynamic, to_plain
 
 __all__ = ["EOM", "AugmentedEOM", "lagrange", "EOMError"]
-
-
-class EOMError(ValueError):
-    """Equations that cannot be formed or split as asked."""
 
 
 def _column(items, what):
@@ -213,7 +209,7 @@ class EOM:
         [m, 0],
         [0, m]]), Matrix([[-x(t), 1]]))
         """
-        if _constrained(system):
+        if is_constrained(system):
             return _from_constrained_system(cls, system, method, dict(
                 parameters=parameters, kinetic_energy=kinetic_energy,
                 potential_energy=potential_energy, name=name), inputs)
@@ -443,11 +439,6 @@ class EOM:
                      "nonholonomic constraints")
         return (f"<EOM{name}: {self.n} equations in q = {[str(to_plain(x)) for x in self.q]}, "
                 f"inputs = {[str(to_plain(r)) for r in self.inputs]}{extra}>")
-
-
-def _constrained(system) -> bool:
-    return bool(len(system.q_dep) or len(system.u_dep) or len(system.holonomic_constraints)
-                or len(system.nonholonomic_constraints) or len(system.velocity_constraints))
 
 
 def _from_constrained_system(cls, system, method, options, inputs):

@@ -84,8 +84,6 @@ KNOWN_UPWARD = {
 
 # a set of modules that import each other: why, and the step that opens it
 KNOWN_CIRCLES = {
-    frozenset({"course_lib.eom", "course_lib.constrained"}):
-        "EOM builds its augmented form from constrained, which needs EOM back (layer step)",
     frozenset({"course_lib.codegen", "course_lib.codegen.export"}):
         "export borrows codegen's private preparation: move _as_eom/_Prepared down (codegen step)",
 }
@@ -115,8 +113,6 @@ KNOWN_PRIVATE = {
         "codegen's preparation: public (codegen step)",
     ("course_lib.statespace", "course_lib.codegen", "_resolve_backend"):
         "backend choice: public (codegen step)",
-    ("course_lib.constrained", "course_lib.eom", "_constrained"):
-        "goes with the eom/constrained circle (layer step)",
     ("course_lib.grading.assignment", "course_lib.grading.execute", "_python _root_name"):
         "cell source helpers: public in grading (grading step)",
     ("course_lib.grading.provenance", "course_lib.grading.execute", "_python"):
