@@ -48,6 +48,31 @@ from course_lib import notebooks as nbs  # noqa: E402
 pytestmark = pytest.mark.filterwarnings("ignore:Session-scoped fixtures defined as instance methods")
 
 IDLE = "Python 3 (ipykernel) | Idle"
+
+
+def _load_scale() -> float:
+    """How much slower than idle this machine runs now: the 1-minute load per core, at least 1.
+
+    The browser's waits only guard against a hang, never time the work: each is its idle
+    allowance times this factor (and ``COURSE_BROWSER_SLACK``, default 1), so a loaded machine
+    waits longer instead of failing (issue 21: no test depends on wall time).
+    """
+    try:
+        per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    except OSError:          # no load average on this platform
+        per_core = 1.0
+    return max(1.0, per_core) * float(os.environ.get("COURSE_BROWSER_SLACK", "1"))
+
+
+def allowance(seconds: float) -> float:
+    """A wait of ``seconds`` on an idle machine, in Playwright's milliseconds, scaled by load."""
+    return seconds * 1000 * _load_scale()
+
+
+def _timed_out(what: str, seconds: float) -> str:
+    return (f"{what} did not happen within {allowance(seconds) / 1000:.0f} s (idle allowance "
+            f"{seconds:.0f} s times the load factor {_load_scale():.1f}); if the machine is busier "
+            "than its load average says, set COURSE_BROWSER_SLACK=3 and run again")
 ERR = '.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.stderr"]'
 STAGES = sorted(p.stem for p in (ROOT / "tutorials").glob("*.ipynb"))
 
@@ -84,12 +109,16 @@ def lab(course_copy):
                             env=dict(env, JUPYTER_RUNTIME_DIR=f"{state}/rt"))
     url = f"http://127.0.0.1:{port}"
     try:
-        for _ in range(200):
+        deadline = time.monotonic() + allowance(60) / 1000
+        while True:
             assert proc.poll() is None, open(f"{state}/lab.log").read()[-2000:]
             try:
                 urllib.request.urlopen(f"{url}/api/status?token={token}", timeout=2)
                 break
             except OSError:
+                if time.monotonic() > deadline:
+                    pytest.fail(_timed_out("JupyterLab's server to answer", 60) + "\n"
+                                + open(f"{state}/lab.log").read()[-2000:])
                 time.sleep(0.3)
         yield url, token
     finally:
@@ -129,7 +158,7 @@ def run_all(page, lab):
     def _run(name):
         page.goto(f"{lab[0]}/lab/tree/{name}?reset&token={lab[1]}")
         status = page.locator("#jp-main-statusbar")
-        expect(status).to_contain_text(IDLE, timeout=90_000)
+        expect(status).to_contain_text(IDLE, timeout=allowance(90))
         # clear the stored outputs first: their prompts would fool the wait below
         for top, item in [("Edit", "Clear Outputs of All Cells"), ("Run", "Run All Cells")]:
             page.locator(".lm-MenuBar-itemLabel", has_text=top).first.click()
@@ -137,10 +166,13 @@ def run_all(page, lab):
         prompts = "[...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputPrompt')]"
         done = f"(() => {{ const ps = {prompts}; return ps.length > 0 && ps.every(e => /\\[\\d+\\]/.test(e.textContent)); }})()"
         stopped = (f"(document.querySelector('{ERR}') && !{prompts}.some(e => e.textContent.includes('*')))")
-        page.wait_for_function(f"() => {done} || {stopped}", timeout=180_000)  # Run All halts at an error
-        expect(status).to_contain_text(IDLE, timeout=90_000)
+        try:                 # Run All halts at an error
+            page.wait_for_function(f"() => {done} || {stopped}", timeout=allowance(240))
+        except PlaywrightTimeout:
+            pytest.fail(_timed_out(f"Run All of {name} to finish", 240))
+        expect(status).to_contain_text(IDLE, timeout=allowance(90))
         try:    # a tagged error does not halt Run All: give the rest of the cells their turn
-            page.wait_for_function(f"() => {done}", timeout=20_000)
+            page.wait_for_function(f"() => {done}", timeout=allowance(20))
         except PlaywrightTimeout:
             pass  # the assertions below say which cells did not run
         return page.locator(".jp-NotebookPanel:not(.lm-mod-hidden)")
@@ -166,6 +198,7 @@ def stored_outputs(stem):
 
 @pytest.mark.parametrize("stem", STAGES)
 def test_stage_runs_in_jupyterlab(stem, run_all, page):
+    expect.set_options(timeout=allowance(10))      # the default 5 s of every expect() below
     nb = run_all(f"tutorials/{stem}.ipynb")
     errors = nb.locator(ERR)
     expected = expected_errors(stem)
@@ -192,14 +225,14 @@ def test_stage_runs_in_jupyterlab(stem, run_all, page):
     # a slider re-simulates and redraws: the widget's image changes
     slider = nb.locator(".widget-slider").first
     image = nb.locator(".widget-image").first
-    expect(image).to_be_visible(timeout=30_000)
+    expect(image).to_be_visible(timeout=allowance(30))
     before = image.get_attribute("src")
     readout = slider.locator(".widget-readout").inner_text()
     slider.locator(".noUi-handle").focus()
     page.keyboard.press("ArrowRight")
     expect(slider.locator(".widget-readout")).not_to_have_text(readout)
     page.wait_for_function("([el, src]) => el.getAttribute('src') !== src",
-                           arg=[image.element_handle(), before], timeout=30_000)
+                           arg=[image.element_handle(), before], timeout=allowance(30))
     page.screenshot(path=os.path.join(os.environ.get("SHOT_DIR", tempfile.gettempdir()),
                                       f"{stem}.png"))
     # only the icon font of matplotlib's animation player is fetched from outside (and blocked)
