@@ -58,6 +58,8 @@ SLOW_TESTS = (
     "test_stage06_claims.py::test_the_gain_grid_as_stated",
     "test_control.py::test_the_batch_grid_equals_solve_ivp_pair_by_pair",
     "test_stage03_claims.py::test_the_computed_torque_reproduces_the_crank_motion",
+    "test_stage03_claims.py::test_pinocchio_and_our_four_bar_agree_over_the_free_swing",
+    "test_four_bar.py::test_constrained_accelerations_agree_with_pinocchio",
     "test_stage03_claims.py::test_drift_and_its_cure",
     "test_stage03_claims.py::test_each_route_to_the_torque_*",
     "test_stage04_claims.py::test_each_route_to_det_a_*",

@@ -193,6 +193,58 @@ def test_open_tree_agrees_with_pinocchio(pin):
                                    atol=1e-12)
 
 
+# --- the closed loop in Pinocchio (course_lib.independent: constraintDynamics) --------------------
+@pytest.mark.parametrize("options", [{}, {"friction": True}, {"gravity": "normal"}],
+                         ids=["gravity", "friction", "flat"])
+def test_constrained_accelerations_agree_with_pinocchio(pin, options):
+    """Our saddle-point solve against Pinocchio's constrained dynamics of the same values, at
+    random states on the loop (both branches), random parameters, torques and rates."""
+    from course_lib import independent
+    dyn = dynamics(None, **options)
+    rng = np.random.default_rng(5)
+    for k in range(8):
+        p = random_parameters(dyn, rng)
+        values = dict(zip(dyn.parameter_names, p, strict=True))
+        x = dyn.initial_state(rng.uniform(-np.pi, np.pi), rng.uniform(-8, 8),
+                              branch=("open", "crossed")[k % 2], p=p)
+        tau = rng.uniform(-0.2, 0.2)
+        theirs = independent.four_bar_rhs(dyn.model, values, controller=lambda t, x, tau=tau: [tau])(0.0, x)
+        ours = dyn.rhs(0.0, x, [tau], p)
+        np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-9 * np.abs(ours).max())
+        assert np.abs(theirs[3:]).max() > 0.1           # a state that accelerates, not rest
+        # the two engines' energies, each from its own kinematics
+        assert independent.four_bar_energy(dyn.model, values)(x) == pytest.approx(
+            sum(dyn.energy(x, p)), rel=1e-12)
+
+
+def test_free_swing_agrees_with_pinocchio_and_conserves_energy(pin):
+    """A whole trajectory: the free swing of the undriven loop, integrated through both engines;
+    Pinocchio's own energy of its run stays constant (no friction, no torque)."""
+    from course_lib import independent
+    dyn = dynamics()
+    x0 = dyn.initial_state(0.3, 4.0, branch="open")
+    times = np.linspace(0.0, 2.0, 201)
+    ours = fbd.simulate(dyn, x0, (0.0, 2.0), t_eval=times, rtol=1e-10, atol=1e-12, outputs=False)
+    theirs = cl.simulate(independent.four_bar_rhs(dyn.model), x0, (0.0, 2.0), t_eval=times,
+                         rtol=1e-10, atol=1e-12)
+    assert np.ptp(ours.x[:, 0]) > 2.0                   # the crank turns a long way
+    np.testing.assert_allclose(theirs.x, ours.x, atol=1e-6)
+    energy = [independent.four_bar_energy(dyn.model)(x) for x in theirs.x]
+    assert np.ptp(energy) < 1e-8 * np.abs(energy).max()
+    gap = kin.loop_closure(dyn.geometry(), theirs.x[:, :3])
+    assert np.abs(gap).max() < 1e-8                     # Pinocchio holds the loop (no Baumgarte)
+
+
+def test_pinocchio_four_bar_refuses_other_models_and_unknown_values():
+    from course_lib import independent
+    with pytest.raises(independent.IndependentEngineError, match=r"rebuilds the four-bar"):
+        independent.four_bar_model(cl.single_pendulum())
+    with pytest.raises(independent.IndependentEngineError, match=r"no parameters \['L9'\]"):
+        independent.four_bar_rhs(model(), {"L9": 0.1})
+    with pytest.raises(independent.IndependentEngineError, match="rebuilds the Furuta"):
+        independent.furuta_rhs(model())
+
+
 # --- Newton-Euler of each link -------------------------------------------------------------------
 def _newton_euler(x, tau, p, names, friction):
     """Accelerations and pin forces of the four-bar from the three links' Newton-Euler equations.

@@ -39,6 +39,26 @@ def test_the_three_routes_agree(model):
     assert hand == pytest.approx(kane, abs=1e-9) and hand == pytest.approx(packaged, abs=1e-9)
 
 
+def test_pinocchio_and_our_four_bar_agree_over_the_free_swing(model, geo, pin):
+    """t03-19b..d (issue 20): the free swing from rest at 60 deg through our saddle-point solve
+    and through Pinocchio's constrainedDynamics, from the same values; the bound the text states."""
+    assert "Release both from rest at 60°" in text(T03, "t03-19b")
+    (bound,) = numbers(r"agree to within \$10\^\{(-\d+)\}\$ rad over the whole swing",
+                       text(T03, "t03-19d"), "t03-19d")
+    printed = stored_output(T03, "t03-19c")
+    assert f"largest difference over 3 s: below 1e{int(bound):03d} rad" in printed
+    (swept,) = numbers(r"crank swings over (\d+) deg", printed, "t03-19c")
+    x0 = kin.initial_state(geo, np.radians(60), 0.0, branch="open")
+    times = np.linspace(0, 3, 301)
+    ours = fbd.simulate(model, x0, (0, 3), t_eval=times, rtol=1e-10, atol=1e-12, outputs=False)
+    theirs = cl.simulate(cl.independent.four_bar_rhs(model), x0, (0, 3), t_eval=times,
+                         rtol=1e-10, atol=1e-12)
+    gap = np.abs(ours.x[:, 0] - theirs.x[:, 0]).max()
+    assert gap < 10.0 ** bound
+    assert gap > 0                                  # two computations, not one curve drawn twice
+    assert abs(np.degrees(np.ptp(ours.x[:, 0])) - swept) < 0.5    # a real swing (314 deg)
+
+
 def test_pin_forces_over_a_cycle(model):
     sentence = text(T03, "t03-22")
     (weight_said,) = numbers(r"whole linkage \(about ([\d.]+) N\)", sentence, "t03-22")
