@@ -68,6 +68,8 @@ SLOW_TESTS = (
     "test_stage04_checks.py::test_reduced_mass_matrix_gives_the_kinetic_energy_of_every_body",
     "test_stage05_claims.py::test_the_arm_convention_and_the_back_emf",
     "test_stage07_claims.py::test_long_compiled_runs_agree_after_1000_s",
+    "test_stage07_claims.py::test_the_roll_animation_states_its_exaggeration_*",
+    "test_stage07_claims.py::test_the_two_parameter_sets_as_the_tutorial_states",
     "test_stage_claims.py::test_the_shortest_period_is_at_a_equal_sqrt_i_over_m",
     "test_stage_claims.py::test_animations_are_wide_smooth_and_need_no_network",
     "test_stage_claims.py::test_sensitivity_to_the_start_as_stated",

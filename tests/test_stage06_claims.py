@@ -92,6 +92,32 @@ def test_one_swing_loses_more_than_the_upright_energy_at_the_catalogue_bearing()
     assert (up, one) == (pytest.approx(2e3 * mga, abs=0.05), pytest.approx(1e3 * loss, abs=0.05))
 
 
+def test_the_catalogue_bearing_is_quanser_s_and_its_free_decay_as_stated():
+    """t06-20 (issue 20, item 6): why b2 stays 5e-4 (the manufacturer's model, as the catalogue's
+    docstring says), and the free decay it implies, with the arm held: the damping ratio from the
+    linearized pendulum and the amplitude ratio of a simulated small swing."""
+    words = " ".join(text(T06, "t06-20").split())
+    assert "pendulum damping of Quanser's own model of the QUBE-Servo 2" in words
+    from course_lib.models import furuta as catalogue
+    assert ("``0.0005 N m s/rad`` (pendulum), the values of the manufacturer's own model"
+            in " ".join(catalogue.__doc__.split()))
+    (zeta_said,) = numbers(r"damping\s+ratio of ([\d.]+), each period's amplitude a third of the last",
+                           words, "t06-20")
+    pl = C.plant(MODEL)
+    v = dict(zip(pl.numeric.parameter_names, pl.p, strict=True))
+    Jp = pl.numeric.mass_matrix(np.zeros(4), pl.p)[1, 1]
+    mga = v["m2"] * v["g"] * v["a2"]
+    zeta = v["b2"] / (2 * np.sqrt(mga * Jp))
+    assert round(zeta, 2) == zeta_said
+    from scipy.integrate import solve_ivp
+    swing = solve_ivp(lambda t, x: [x[1], -(mga * np.sin(x[0]) + v["b2"] * x[1]) / Jp], (0, 1.5),
+                      [0.05, 0.0], rtol=1e-10, atol=1e-13, dense_output=True)
+    t = np.linspace(0, 1.5, 30001)
+    th = swing.sol(t)[0]
+    peaks = th[1:-1][(th[1:-1] > th[:-2]) & (th[1:-1] > th[2:])]
+    assert len(peaks) >= 2 and 0.30 < peaks[0] / 0.05 < 0.37         # "a third"
+
+
 def _fall_time(pl, controller, tilt=TILT):
     t = np.linspace(0.0, 1.0, 20001)
     run = pl.simulate([0.0, np.pi + tilt, 0.0, 0.0], (0.0, 1.0), controller, t_eval=t,

@@ -5,9 +5,9 @@ tests' imports keep working (docs/LAYOUT.md, "Old doors stay open"); any other n
 module is handed on too.
 """
 from ..families.vehicle import model as _moved
-from ..families.vehicle.model import PAPER_STEERING, TYRES, WHEELS, vehicle, vehicle_dae
+from ..families.vehicle.model import PAPER_STEERING, REALISTIC, TYRES, WHEELS, vehicle, vehicle_dae
 
-__all__ = ["vehicle", "vehicle_dae", "PAPER_STEERING", "TYRES", "WHEELS"]
+__all__ = ["vehicle", "vehicle_dae", "PAPER_STEERING", "REALISTIC", "TYRES", "WHEELS"]
 
 
 def __getattr__(name):

@@ -57,7 +57,8 @@ def _param_vectors(model, p, k):
 
 
 def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trace="tip",
-            size=5.0, dpi=84, speed=1.0, title=None, as_html=True):
+            size=5.0, dpi=84, speed=1.0, title=None, as_html=True, exaggerate=None,
+            readout=None, axis_labels=None):
     """Animate a planar mechanism along one or several simulation results.
 
     Parameters
@@ -84,6 +85,16 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
     title : str, optional
     as_html : bool
         Return ``IPython.display.HTML`` (default) or the ``FuncAnimation`` itself.
+    exaggerate : mapping, optional
+        ``{coordinate name: factor}``: that coordinate is *drawn* multiplied by the factor (a
+        1° roll is invisible at the scale of a car), and the picture says so
+        (``"phi drawn x 20"``); traces follow the drawing, readouts keep the true values.
+    readout : str or sequence of str, optional
+        Coordinates whose true value at each frame is printed beside the clock, in their
+        display unit (degrees for an angle), of the first result, from the samples the frame
+        draws.
+    axis_labels : (str, str), optional
+        Label the axes (their ticks in m) instead of the bare default picture.
 
     Returns
     -------
@@ -108,9 +119,11 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
     if trace is not None and trace not in d.names:
         raise ValueError(f"no point {trace!r} to trace; the points are {d.names}.")
 
+    scale, shown = _scales(model, exaggerate), _readouts(model, readout)
     times, qs, dense_qs, upto = _timeline(runs, frames, t_span)
-    pos = [d.positions(dq, pi) for dq, pi in zip(dense_qs, ps, strict=True)] \
-        if trace is not None else []
+    drawn = [scale[:, None] * q for q in qs]
+    pos = [d.positions(scale[:, None] * dq, pi) for dq, pi in zip(dense_qs, ps, strict=True)] \
+        if trace is not None or axis_labels is not None else []
     reach = max(d.extent(pi) for pi in ps)
 
     fig = Figure(figsize=(size, size), dpi=dpi)
@@ -118,13 +131,26 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
     ax.set_xlim(-reach, reach)
     ax.set_ylim(-reach, reach)
     ax.set_aspect("equal")
-    ax.set_xticks([])
-    ax.set_yticks([])
-    ax.plot([0], [0], "ks", ms=6)
+    if axis_labels is None:
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.plot([0], [0], "ks", ms=6)                    # the origin, where a chain is pinned
+    else:                                                # labelled: the axes fit what moves
+        ax.set_position([0.17, 0.1, 0.8, 0.8] if title else [0.17, 0.1, 0.8, 0.86])
+        ax.set(xlabel=axis_labels[0], ylabel=axis_labels[1])
+        xy = np.concatenate([np.stack(list(p_.values()), axis=-1).reshape(2, -1) for p_ in pos],
+                            axis=1)
+        centre, half = (xy.max(axis=1) + xy.min(axis=1)) / 2, np.ptp(xy, axis=1).max() / 2 + 0.15 * reach
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
     if title:
         fig.suptitle(title, fontsize=9)
+    notes = [f"{model.coordinates[i].name} drawn x {f:g}" for i, f in enumerate(scale) if f != 1.0]
+    if notes:
+        ax.text(0.03, 0.03, "; ".join(notes), transform=ax.transAxes, fontsize=9, va="bottom",
+                color="C3")
     lines, traces = [], []
-    for k, (q, pi) in enumerate(zip(qs, ps, strict=True)):
+    for k, (q, pi) in enumerate(zip(drawn, ps, strict=True)):
         color = f"C{k}"
         label = labels[k] if labels is not None else None
         lines.append(d.draw(ax, q[:, 0], pi, color=color, label=label))
@@ -136,14 +162,36 @@ def animate(model, results, *, p=None, labels=None, frames=40, t_span=None, trac
         ax.legend(loc="lower right", fontsize=9, frameon=False)
 
     def frame(i):
-        for k, q in enumerate(qs):
+        for k, q in enumerate(drawn):
             d.update(lines[k], q[:, i], ps[k])
             if trace is not None:
                 traces[k].set_data(pos[k][trace][0, : upto[i]], pos[k][trace][1, : upto[i]])
-        clock.set_text(f"t = {times[i]:.2f} s")
+        values = [f"{c.name} = {c.display_scale * qs[0][j, i] + 0.0:.2f} {c.display_unit()}"
+                  for j, c in shown]
+        clock.set_text("\n".join([f"t = {times[i]:.2f} s", *values]))
         return [*lines, *traces, clock]
 
     return _player(fig, frame, times, speed=speed, as_html=as_html)
+
+
+def _scales(model, exaggerate):
+    """The factor each coordinate is drawn with (1 but for those ``exaggerate`` names)."""
+    scale = np.ones(len(model.coordinates))
+    names = [c.name for c in model.coordinates]
+    for name, factor in dict(exaggerate or {}).items():
+        model.coordinate(name)                       # an unknown name is refused with the names
+        if not (isinstance(factor, (int, float)) and np.isfinite(factor) and factor > 0):
+            raise ValueError(f"exaggerate[{name!r}] must be a positive number (the factor the "
+                             f"coordinate is drawn with), got {factor!r}.")
+        scale[names.index(model.coordinate(name).name)] = float(factor)
+    return scale
+
+
+def _readouts(model, readout):
+    """``(index, Coordinate)`` of each coordinate to print at every frame."""
+    wanted = [readout] if isinstance(readout, str) else list(readout or ())
+    names = [c.name for c in model.coordinates]
+    return [(names.index(c.name), c) for c in map(model.coordinate, wanted)]
 
 
 def _runs(results, frames, labels):

@@ -13,9 +13,9 @@ quantities and the mistakes to the core's tables. The old import paths
 """
 from __future__ import annotations
 
-from .model import PAPER_STEERING, TYRES, WHEELS, vehicle, vehicle_dae
+from .model import PAPER_STEERING, REALISTIC, TYRES, WHEELS, vehicle, vehicle_dae
 
-__all__ = ["NAME", "register", "vehicle", "vehicle_dae", "PAPER_STEERING", "TYRES", "WHEELS"]
+__all__ = ["NAME", "register", "vehicle", "vehicle_dae", "PAPER_STEERING", "REALISTIC", "TYRES", "WHEELS"]
 
 NAME = "vehicle"
 

@@ -67,7 +67,8 @@ are this module's choices: ``U = 10 m/s`` and ``C_alpha = 60 kN/rad`` per tyre. 
 table gives ``W_s = 23000 N`` for ``m_s = 2300 kg`` (``g = 10``); ``g = 9.81`` here. Its
 entries ``e = 0.6 m`` and ``d = 0.4 m`` are not explained in the surviving text and are not used.
 The paper's inertias (tens of kg m^2) are much smaller than a real car's; they are kept as the
-defaults, as the paper's table has them.
+defaults, as the paper's table has them. :data:`REALISTIC` replaces them, and the dampers, by a
+set for the transients (:func:`realistic_parameters` says how each value is found).
 
 The model (:func:`vehicle`) is the two-body :class:`sympy.physics.mechanics.System` whose
 Kane's equations are :attr:`Model.eom` (the reaction forces do no work there and never appear);
@@ -83,7 +84,8 @@ from sympy.physics import mechanics as me
 
 from ...models.base import Coordinate, Model, Parameter, newtonian_system
 
-__all__ = ["vehicle", "vehicle_dae", "PAPER_STEERING", "TYRES", "WHEELS"]
+__all__ = ["vehicle", "vehicle_dae", "PAPER_STEERING", "REALISTIC", "REALISTIC_ROLL_DAMPING",
+           "realistic_parameters", "TYRES", "WHEELS"]
 
 TYRES = ("linear", "load-sensitive")
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -113,6 +115,70 @@ _PARAMETERS = (
     ("U", "forward speed, held constant (assumed)", "m/s", 10.0),
     ("g", "gravitational acceleration", "m/s^2", 9.81),
 )
+
+#: The damping ratio the realistic dampers are sized for (:func:`realistic_parameters`).
+REALISTIC_ROLL_DAMPING = 0.5
+#: The roll radius of gyration of the sprung mass the realistic set assumes (m).
+ROLL_GYRATION = 0.6
+
+
+def realistic_parameters(values=None) -> dict:
+    """Inertias and roll dampers of a real car of the paper's mass and size, for the transients.
+
+    The paper's table gives ``J_x = 60``, ``J_z = 70`` and ``I_z = 60 kg m^2`` for a 2300 kg body
+    on a 3 m wheelbase, and dampers that give the roll a damping ratio above 6: a real car's
+    yaw inertia (both bodies) is some fifty times larger and its body roll is underdamped. The
+    steady turn (the roll gain, the steady yaw rate, the wheel loads) holds no damping, and
+    inertia only through the yawing body's small gyroscopic roll moment (``J_y``, ``J_z``: the
+    paper's steady roll moves by 0.02 % with this set), so the paper's results hold with either
+    set; the transients change (how fast the yaw rate builds up, the roll eigenvalues, the step
+    a stable explicit solver may take). This set keeps every value of ``values`` (default: the
+    paper's) and replaces only these six:
+
+    * ``J_z = m_s a b`` and ``I_z = m_u a b`` -- *derived*: the yaw radius of gyration ``k_z``
+      of a car is close to ``sqrt(a b)`` (Milliken & Milliken, *Race Car Vehicle Dynamics*,
+      1995, the "dynamic index" ``k_z^2 / (a b)``, near 1 for passenger cars; Rajamani's
+      mid-size sedan, *Vehicle Dynamics and Control*, 2nd ed. 2012, ``m = 1573 kg``,
+      ``I_z = 2873 kg m^2``, ``l_f = 1.1 m``, ``l_r = 1.58 m``, has 1.05). For the unsprung
+      mass, wheels and axles at the axles with the static split ``b/L`` front, ``m_u a b`` is
+      exact.
+    * ``J_x = m_s k_x^2`` with ``k_x =`` :data:`ROLL_GYRATION` ``= 0.6 m`` -- *assumed* (about
+      0.4 of the track), which puts the roll frequency on the paper's roll springs near 2 Hz.
+    * ``J_y = J_z - J_x`` -- *derived* from the flat-body estimate ``J_z ~ J_x + J_y``; the
+      model has no pitch, ``J_y`` enters only through the rolled body's yaw inertia.
+    * ``c_f = c_r`` -- *derived*: a roll damping ratio :data:`REALISTIC_ROLL_DAMPING` of the body
+      rolling about a fixed roll axis (``J_x + m_s h_g^2`` on the springs' net stiffness
+      ``K_phi_f + K_phi_r - m_s g h_g``), shared equally by the four dampers at ``t_w / 2``.
+      In the full model the unsprung mass moves sideways too, which lightens the roll's
+      inertia a little: the tutorial computes the roll eigenvalues that result.
+
+    Examples
+    --------
+    >>> r = realistic_parameters()
+    >>> round(r["J_z"]), round(r["I_z"]), round(r["J_x"]), round(r["c_f"])
+    (5175, 900, 828, 6285)
+    """
+    d = {name: value for name, _, _, value in _PARAMETERS}
+    unknown = sorted(set(values or {}) - set(d))
+    if unknown:
+        raise ValueError(f"unknown vehicle parameters {unknown}; the vehicle's are {sorted(d)}.")
+    d.update(values or {})
+    ab = d["a"] * d["b"]
+    J_x = d["m_s"] * ROLL_GYRATION ** 2
+    J_z = d["m_s"] * ab
+    stiffness = d["K_phi_f"] + d["K_phi_r"] - d["m_s"] * d["g"] * d["h_g"]
+    if stiffness <= 0:
+        raise ValueError(f"the roll springs ({d['K_phi_f'] + d['K_phi_r']:g} N m/rad) do not hold "
+                         f"the rolled body's weight ({d['m_s'] * d['g'] * d['h_g']:g} N m/rad): "
+                         "no roll damping ratio to size the dampers for; stiffen the springs.")
+    roll = 2 * REALISTIC_ROLL_DAMPING * (stiffness * (J_x + d["m_s"] * d["h_g"] ** 2)) ** 0.5
+    damper = roll / d["t_w"] ** 2          # four dampers at t_w/2: c t_w^2 / 2 per axle, two axles
+    return {"J_x": J_x, "J_y": J_z - J_x, "J_z": J_z, "I_z": d["m_u"] * ab,
+            "c_f": damper, "c_r": damper}
+
+
+#: The realistic inertias and dampers for the paper's vehicle (:func:`realistic_parameters`).
+REALISTIC = realistic_parameters()
 
 #: The physical role of each parameter (declared here, read by the checks' diagnoses).
 _ROLES = {"m_s": "mass", "m_u": "mass", "h_g": "com", "h_r": "geometry", "h_u": "com",
