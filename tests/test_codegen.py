@@ -396,6 +396,99 @@ def test_build_is_cached_by_source_hash(monkeypatch, tmp_path):
 
 
 @needs_cc
+def test_cache_directory_follows_the_environment(monkeypatch, tmp_path):
+    monkeypatch.setenv("COURSE_LIB_CACHE", str(tmp_path / "mine"))
+    assert compiled.cache_dir() == tmp_path / "mine" / "codegen"
+    monkeypatch.delenv("COURSE_LIB_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert compiled.cache_dir() == tmp_path / "xdg" / "course_lib" / "codegen"
+    assert (tmp_path / "xdg" / "course_lib" / "codegen").is_dir()
+
+
+@needs_cc
+def test_build_cache_miss_hit_and_corrupt_entry(monkeypatch, tmp_path):
+    """A new source is compiled (miss) and found again by a fresh process (hit); an entry that
+    does not load (a truncated library, a file that is no library) is compiled again and
+    replaced, not fatal. (A corrupt entry is written before its path is ever loaded here: the
+    dynamic loader keeps a loaded library by path, and a mapped file must not be overwritten.)"""
+    monkeypatch.setenv("COURSE_LIB_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "_LOADED", {})
+    runs = []
+    real_run = compiled.subprocess.run
+    monkeypatch.setattr(compiled.subprocess, "run", lambda *a, **k: runs.append(a) or real_run(*a, **k))
+
+    def call(src, name, value):
+        lib = compiled.build(src)
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = ctypes.c_double, [ctypes.c_double]
+        return fn(value)
+
+    def entry(src):
+        return tmp_path / "codegen" / f"course_lib_{compiled.cache_key(src, compiled.compiler())}.so"
+    src = "double thrice(double v) { return 3.0 * v; }\n"
+    assert call(src, "thrice", 2.0) == 6.0 and len(runs) == 1             # miss: compiled
+    assert [p.name for p in (tmp_path / "codegen").iterdir()] == [entry(src).name]  # no temp left
+    monkeypatch.setattr(compiled, "_LOADED", {})                         # a fresh process
+    assert call(src, "thrice", 1.0) == 3.0 and len(runs) == 1             # hit: not compiled
+    for k, junk in enumerate((entry(src).read_bytes()[:200], b"not a library")):
+        other = f"double plus{k}(double v) {{ return v + {k}.0; }}\n"
+        entry(other).write_bytes(junk)                                    # a corrupt entry
+        assert call(other, f"plus{k}", 1.0) == 1.0 + k and len(runs) == 2 + k   # rebuilt
+        assert entry(other).stat().st_size > 200
+
+
+@needs_cc
+def test_concurrent_builds_of_one_source_all_load(monkeypatch, tmp_path):
+    """Builders that miss together each compile into a file of their own and rename it onto
+    the entry: every one loads a whole library, and no temporary file is left."""
+    import threading
+    monkeypatch.setenv("COURSE_LIB_CACHE", str(tmp_path))
+    src = "int answer(void) { return 42; }\n"
+    folder = compiled.cache_dir()
+    target = folder / f"course_lib_{compiled.cache_key(src, compiled.compiler())}.so"
+    errors = []
+
+    def one():
+        try:
+            compiled._compile_into(compiled.compiler(), src, folder, target)
+            assert ctypes.CDLL(str(target)).answer() == 42
+        except Exception as exc:   # noqa: BLE001 - reported below
+            errors.append(exc)
+    threads = [threading.Thread(target=one) for _ in range(3)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not errors
+    assert [p.name for p in folder.iterdir()] == [target.name]
+
+
+@needs_cc
+def test_compile_error_leaves_no_file(monkeypatch, tmp_path):
+    monkeypatch.setenv("COURSE_LIB_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "_LOADED", {})
+    with pytest.raises(compiled.CompileError, match="could not compile the generated C"):
+        compiled.build("this is not C either")
+    assert list((tmp_path / "codegen").iterdir()) == []
+
+
+def test_numeric_generates_the_other_functions_when_first_used():
+    """rhs at build time; mass matrix, forcing, energy, outputs on first call, the same code."""
+    model = cl.pendulum_chain(3)
+    f = codegen.NumericModel(model.eom, model=model)
+    assert set(f._parts) == {"rhs", "_rhs_fn"}
+    x, p = np.linspace(0.1, 0.6, 6), model.parameter_values()
+    M = f.mass_matrix(x, p)
+    assert "mass_matrix" in f._parts and "energy" not in f._parts
+    assert f.mass_matrix is f._function("mass_matrix")            # the stub replaced itself
+    np.testing.assert_allclose(M, M.T)
+    np.testing.assert_allclose(f.rhs(0.0, x, None, p)[3:],
+                               np.linalg.solve(M, f.forcing(0.0, x, None, p)), rtol=1e-11)
+    assert f.source.count("\ndef ") == 5 and set(f._parts) >= {"energy", "outputs"}
+    assert f.timings["emit"] > 0 and "compile" not in f.timings
+
+
+@needs_cc
 def test_c_files_give_a_header_and_source_that_compile_together(tmp_path):
     """A plant rhs and a state-feedback law exported as lqr.h / lqr.c, built and called."""
     model = cl.double_pendulum(torque=True)

@@ -29,6 +29,8 @@ equations (:mod:`course_lib.eom`).
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import sympy as sp
 from sympy.simplify.fu import TR10i
@@ -180,43 +182,105 @@ class NumericModel:
         from . import UNROLL_MAX as unroll   # read at build time (tests change it)
         outputs = dict(model.outputs) if model is not None else {}
         self.output_names = list(outputs)
-        xdot, solve = prep.rhs_parts()
-        rhs = prep.emit(xdot, "rhs", solve=solve, unroll=unroll)
-        self.operations = rhs.operations
-        parts = [rhs,
-                 prep.emit({"M": prep.mass()}, "mass_matrix", time=False, inputs=False),
-                 prep.emit({"F": [prep(f) for f in eom.forcing]}, "forcing")]
-        T = sp.S.Zero if eom.kinetic_energy is None else prep(eom.kinetic_energy)
-        V = sp.S.Zero if eom.potential_energy is None else prep(eom.potential_energy)
-        parts.append(prep.emit({"T": T, "V": V}, "energy", time=False, inputs=False))
-        if outputs:
-            # the accelerations come from rhs (an argument a of the outputs' own function), so
-            # that outputs agree bit for bit with the accelerations the integrator saw
-            exprs = {k: prep(v) for k, v in outputs.items()}
-            sig = model_signature(eom, params, "_outputs")
-            sig = Signature("_outputs", sig.arguments + (vector("a", list(eom.udot)),))
-            size = sum(sp.count_ops(e) for e in exprs.values())
-            out = emit(exprs, sig, returns="dict",
-                       transform=prep.transform if size <= TRIG_MERGE_OUTPUT_OPS else None)
-            out_source = out.source + (f"\n\ndef outputs(t, x, r, p):\n    return _outputs(t, x, r, p, "
-                                       f"rhs(t, x, r, p)[{self.nq}:])\n")
-        else:
-            out_source = "def outputs(t, x, r, p):\n    return {}\n"
-        self.source = "\n\n".join([p.source.rstrip("\n") for p in parts[:4]] +
-                                  [out_source.rstrip("\n")]) + "\n"
-        ns = python_namespace()
-        exec(compile(self.source, f"<course_lib generated: {name}>", "exec"), ns)
-        # the generated functions are the public methods: no wrapper on the hot path
-        self.rhs, self.mass_matrix = ns["rhs"], ns["mass_matrix"]
-        self.forcing, self.energy, self.outputs = ns["forcing"], ns["energy"], ns["outputs"]
+        self._prep, self._unroll, self._outputs_exprs, self._name = prep, unroll, outputs, name
+        self._parts, self._ns = {}, python_namespace()
+        self.timings = {}
+        start = time.perf_counter()
+        xdot, solve = self._rhs_parts = prep.rhs_parts()
+        # the Python and the C of the rhs share one cse (emit keeps the last few programs)
+        rhs = self._part("rhs") if backend == "python" else None
         self.backend, self.c_source = "python", None
         if backend == "c":
             from .compiled import compiled_rhs
             c = prep.emit(xdot, "course_rhs", "c", solve=solve)
             self.c_source = "#include <math.h>\n\n" + c.source
+            self._counted = c
+            self.timings["emit"] = time.perf_counter() - start
+            start = time.perf_counter()
+            # the generated Python stands by to raise its error where the C reports failure
             self.rhs = compiled_rhs(self.c_source, "course_rhs", nx=self.nq + self.n,
-                                    nr=len(eom.inputs), np_=len(params), fallback=ns["rhs"])
+                                    nr=len(eom.inputs), np_=len(params),
+                                    fallback=lambda t, x, r, p: self._function("rhs")(t, x, r, p))
+            self.timings["compile"] = time.perf_counter() - start
             self.backend = "c"
+        else:
+            self._counted = rhs
+            self.rhs = self._function("rhs")
+            self.timings["emit"] = time.perf_counter() - start
+        # the other functions are generated when first called (or when .source is read): a
+        # simulation needs energy and outputs, a controller design the mass matrix, few all four
+        for fname in ("mass_matrix", "forcing", "energy", "outputs"):
+            setattr(self, fname, self._lazy(fname))
+
+    _ORDER = ("rhs", "mass_matrix", "forcing", "energy", "outputs")
+
+    def _part(self, fname):
+        """The generated Python source of one function (emitted once)."""
+        if fname in self._parts:
+            return self._parts[fname]
+        prep, eom = self._prep, self.eom
+        if fname == "rhs":
+            xdot, solve = self._rhs_parts
+            part = prep.emit(xdot, "rhs", solve=solve, unroll=self._unroll)
+        elif fname == "mass_matrix":
+            part = prep.emit({"M": prep.mass()}, "mass_matrix", time=False, inputs=False)
+        elif fname == "forcing":
+            part = prep.emit({"F": [prep(f) for f in eom.forcing]}, "forcing")
+        elif fname == "energy":
+            T = sp.S.Zero if eom.kinetic_energy is None else prep(eom.kinetic_energy)
+            V = sp.S.Zero if eom.potential_energy is None else prep(eom.potential_energy)
+            part = prep.emit({"T": T, "V": V}, "energy", time=False, inputs=False)
+        elif self._outputs_exprs:
+            # the accelerations come from rhs (an argument a of the outputs' own function), so
+            # that outputs agree bit for bit with the accelerations the integrator saw
+            exprs = {k: prep(v) for k, v in self._outputs_exprs.items()}
+            sig = model_signature(eom, prep.parameters, "_outputs")
+            sig = Signature("_outputs", sig.arguments + (vector("a", list(eom.udot)),))
+            merge = prep.transform is not None and \
+                sum(sp.count_ops(e) for e in exprs.values()) <= TRIG_MERGE_OUTPUT_OPS
+            out = emit(exprs, sig, returns="dict", transform=prep.transform if merge else None)
+            part = out.source + (f"\n\ndef outputs(t, x, r, p):\n    return _outputs(t, x, r, p, "
+                                 f"rhs(t, x, r, p)[{self.nq}:])\n")
+        else:
+            part = "def outputs(t, x, r, p):\n    return {}\n"
+        self._parts[fname] = part
+        return part
+
+    def _function(self, fname):
+        """The generated Python function ``fname`` (its source executed once)."""
+        key = "_" + fname + "_fn"
+        fn = self._parts.get(key)
+        if fn is None:
+            if fname == "outputs" and self._outputs_exprs:
+                self._function("rhs")          # the outputs call the Python rhs
+            part = self._part(fname)
+            source = part if isinstance(part, str) else part.source
+            exec(compile(source, f"<course_lib generated: {self._name}.{fname}>", "exec"), self._ns)
+            fn = self._parts[key] = self._ns[fname]
+        return fn
+
+    def _lazy(self, fname):
+        def first_call(*args):
+            fn = self._function(fname)
+            setattr(self, fname, fn)    # from now on the generated function itself
+            return fn(*args)
+        first_call.__name__ = fname
+        first_call.__doc__ = getattr(type(self), fname).__doc__
+        return first_call
+
+    @property
+    def operations(self) -> int:
+        """Operation count of the right-hand side after cse (counted when first asked for)."""
+        return self._counted.operations
+
+    @property
+    def source(self) -> str:
+        """The generated Python source of all five functions (generated now if not yet)."""
+        texts = []
+        for fname in self._ORDER:
+            part = self._part(fname)
+            texts.append((part if isinstance(part, str) else part.source).rstrip("\n"))
+        return "\n\n".join(texts) + "\n"
 
     # --- public calls (documented here, bound in __init__ to the generated functions) --------
     def rhs(self, t, x, r, p):  # pragma: no cover - replaced per instance

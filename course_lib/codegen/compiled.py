@@ -1,12 +1,17 @@
 """The C the emitter writes, built into a shared library at run time and called through ctypes.
 
 :func:`build` compiles a C source with the system's compiler (``$CC``, else ``cc``, ``gcc`` or
-``clang`` on the PATH) in a temporary directory and keeps the library in a cache directory named
-by the hash of the source, the compiler and its flags (``$COURSE_LIB_CACHE`` or
-``~/.cache/course_lib``; a temporary directory when that is not writable), so that a model is
-compiled once per machine, not once per kernel. :func:`compiled_rhs` wraps a generated
-right-hand side ``int f(double t, const double *x, const double *r, const double *p,
-double *xdot)`` as ``rhs(t, x, r, p) -> ndarray``.
+``clang`` on the PATH) and keeps the library in a cache directory, named by the hash of the source,
+the compiler and its flags, so that a model is compiled once per machine, not once per kernel or
+process. The directory (:func:`cache_dir`) is ``$COURSE_LIB_CACHE/codegen`` when that variable is
+set, else ``codegen`` in the user's cache directory (platformdirs' ``user_cache_dir("course_lib")``:
+``$XDG_CACHE_HOME/course_lib`` or ``~/.cache/course_lib`` on Linux), else a temporary directory
+when neither is writable. Concurrent processes are safe: each compiles into a temporary file of its
+own in the cache directory and renames it onto the entry (atomic on one file system), so a reader
+sees a whole library or none. An entry that does not load (truncated, not a library: a full disk,
+a crash, a copy from another machine) is compiled again and replaced, never fatal.
+:func:`compiled_rhs` wraps a generated right-hand side ``int f(double t, const double *x, const
+double *r, const double *p, double *xdot)`` as ``rhs(t, x, r, p) -> ndarray``.
 
 Why ctypes and not cffi or a Cython extension: ctypes is in the standard library, needs no
 build step of its own and loads any shared library; what it costs per call (about a microsecond)
@@ -33,9 +38,11 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["build", "compiled_rhs", "compiler", "compiler_available", "CompilerNotFound",
-           "CompileError", "CompilerWarning", "CFLAGS"]
+           "CompileError", "CompilerWarning", "CFLAGS", "cache_dir", "cache_key", "CACHE_ENV"]
 
 CFLAGS = ("-std=c99", "-O2", "-shared", "-fPIC")
+#: The environment variable that overrides the cache directory (its ``codegen`` subfolder).
+CACHE_ENV = "COURSE_LIB_CACHE"
 _LOADED: dict = {}
 _WARNED = []
 
@@ -83,10 +90,20 @@ def compiler_available(*, warn=False) -> bool:
     return False
 
 
-def _cache_dir() -> Path:
-    base = os.environ.get("COURSE_LIB_CACHE")
-    root = Path(base) if base else Path.home() / ".cache" / "course_lib"
-    path = root / "codegen"
+def _user_cache_root() -> Path:
+    try:
+        import platformdirs   # jupyter_core's dependency: present wherever the course runs
+    except ImportError:       # pragma: no cover - the XDG rule by hand
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+        return Path(base) / "course_lib"
+    return Path(platformdirs.user_cache_dir("course_lib", appauthor=False))
+
+
+def cache_dir() -> Path:
+    """The directory of the compiled libraries (created): ``$COURSE_LIB_CACHE/codegen``, else
+    ``codegen`` in the user's cache directory, else a temporary one when neither is writable."""
+    base = os.environ.get(CACHE_ENV)
+    path = (Path(base) if base else _user_cache_root()) / "codegen"
     try:
         path.mkdir(parents=True, exist_ok=True)
         if os.access(path, os.W_OK):
@@ -98,8 +115,34 @@ def _cache_dir() -> Path:
     return path
 
 
+def cache_key(source: str, cc: str) -> str:
+    """The name of ``source``'s entry: the hash of the source, the compiler and :data:`CFLAGS`."""
+    return hashlib.sha256("\0".join((source, cc, *CFLAGS)).encode()).hexdigest()[:24]
+
+
+def _compile_into(cc, source, folder: Path, target: Path):
+    """Compile ``source`` into a temporary file of ``folder`` and rename it onto ``target``."""
+    fd, tmp_so = tempfile.mkstemp(prefix=f".{target.stem}-", suffix=".so.tmp", dir=folder)
+    os.close(fd)
+    src = Path(tmp_so[:-len(".so.tmp")] + ".c")
+    try:
+        src.write_text(source)
+        proc = subprocess.run([cc, *CFLAGS, str(src), "-o", tmp_so, "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            text = "\n".join((proc.stderr or proc.stdout).splitlines()[:12])
+            raise CompileError(f"{cc} could not compile the generated C:\n{text}")
+        os.replace(tmp_so, target)   # atomic: a concurrent process sees a whole library or none
+    finally:
+        for leftover in (src, Path(tmp_so)):
+            leftover.unlink(missing_ok=True)
+
+
 def build(source: str) -> ctypes.CDLL:
     """The shared library compiled from C ``source`` (cached by source hash), loaded.
+
+    A cached entry is loaded without compiling (also by another process); one that does not
+    load is compiled again and replaced.
 
     Raises
     ------
@@ -119,21 +162,21 @@ def build(source: str) -> ctypes.CDLL:
     cc = compiler()
     if cc is None:
         raise CompilerNotFound(_no_compiler_message())
-    key = hashlib.sha256("\0".join((source, cc, *CFLAGS)).encode()).hexdigest()[:24]
+    key = cache_key(source, cc)
     if key in _LOADED:
         return _LOADED[key]
-    lib = _cache_dir() / f"course_lib_{key}.so"
-    if not lib.exists():
-        with tempfile.TemporaryDirectory(prefix="course_lib_cc_") as tmp:
-            src, out = Path(tmp) / "generated.c", Path(tmp) / "generated.so"
-            src.write_text(source)
-            proc = subprocess.run([cc, *CFLAGS, str(src), "-o", str(out), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                text = "\n".join((proc.stderr or proc.stdout).splitlines()[:12])
-                raise CompileError(f"{cc} could not compile the generated C:\n{text}")
-            os.replace(out, lib)   # atomic: a concurrent kernel sees a whole library or none
-    _LOADED[key] = handle = ctypes.CDLL(str(lib))
+    folder = cache_dir()
+    lib = folder / f"course_lib_{key}.so"
+    handle = None
+    if lib.exists():
+        try:
+            handle = ctypes.CDLL(str(lib))
+        except OSError:            # a corrupt or partial entry: compiled again below
+            handle = None
+    if handle is None:
+        _compile_into(cc, source, folder, lib)
+        handle = ctypes.CDLL(str(lib))
+    _LOADED[key] = handle
     return handle
 
 

@@ -151,8 +151,15 @@ class Emitted:
     source: str
     declaration: str
     identifiers: dict = field(repr=False)
-    operations: int
+    _operations: object = field(repr=False, compare=False)   # an int, or what counts it
     returns_status: bool = False
+
+    @property
+    def operations(self) -> int:
+        """``sympy.count_ops`` of the arithmetic after cse (counted when first asked for)."""
+        if callable(self._operations):
+            object.__setattr__(self, "_operations", self._operations())
+        return self._operations
 
     def function(self, namespace=None):
         """Python only: execute the source and return the function."""
@@ -303,7 +310,184 @@ def _flat_inputs(outputs, solve):
     return items
 
 
+def _replace(e, mapping, memo):
+    """``e.xreplace(mapping)``, each shared subexpression rebuilt once (``memo``).
+
+    SymPy's xreplace walks an expression as a tree; the equations of a chain are a DAG whose
+    subtrees are shared many times over (the 8-link chain's: about 1,200 visits per distinct node),
+    so the walk over the distinct nodes is what makes emitting a long chain affordable.
+    """
+    try:
+        return memo[e]
+    except KeyError:
+        pass
+    if e in mapping:
+        r = mapping[e]
+    elif not e.args:
+        r = e
+    else:
+        args = tuple(_replace(a, mapping, memo) for a in e.args)
+        r = e.func(*args) if any(a is not b for a, b in zip(args, e.args, strict=True)) else e
+    memo[e] = r
+    return r
+
+
+def _nodes(exprs):
+    """The distinct subexpressions of ``exprs`` (each visited once, unlike preorder_traversal)."""
+    seen, stack = set(), list(exprs)
+    while stack:
+        e = stack.pop()
+        if e not in seen:
+            seen.add(e)
+            stack.extend(e.args)
+    return seen
+
+
+class _Core:
+    """What a function computes, independent of the language it is printed in: the elements
+    replaced by positional internal symbols (``x0``, ``p3``, ``a1``), one ``sympy.cse`` and the
+    split of the common subexpressions at the solve. Kept for the last few programs
+    (:data:`_CORES`), so that the Python and the C of one right-hand side share one cse."""
+
+    def __init__(self, outputs, signature, solve, transform):
+        given_exprs = [sp.sympify(v) for v in _flat_inputs(outputs, solve)]
+        given = {e for e in _nodes(given_exprs) if e.is_Symbol}
+        self.cse_cls = cse_cls = sp.Dummy if any(re.fullmatch(r"s\d+", g.name) for g in given) \
+            else sp.Symbol
+
+        def internal(name, **assumptions):
+            sym = sp.Symbol(name, **assumptions)
+            return sp.Dummy(name, **assumptions) if sym in given else sym
+        mapping = {}
+        self.code = {}   # argument name -> [(index, internal symbol, element)]
+        for a in signature.arguments:
+            entries = []
+            for k, e in enumerate(a.elements):
+                e = sp.sympify(e)
+                if e in mapping:
+                    raise EmitError(f"{_element_name(e)} is given twice in the signature "
+                                    f"(again in {a.name}); each element has one place.")
+                # internally positional (x0, p3): SymPy orders terms by name, so the arithmetic
+                # and its rounding do not depend on what the model calls its symbols
+                d = internal(a.name if a.is_scalar else f"{a.name}{k}", real=True)
+                mapping[e] = d
+                entries.append((k, d, e))
+            self.code[a.name] = entries
+        self.solve = None
+        self.unknowns = []   # [(element, internal symbol)]
+        self.definite = True
+        flat, self.layout = [], []
+        if solve is not None:
+            n = len(solve.unknowns)
+            Mx = sp.Matrix(solve.matrix)
+            if Mx.shape != (n, n) or len(solve.rhs) != n:
+                raise EmitError(f"the solve has {n} unknowns, a {Mx.shape[0]}x{Mx.shape[1]} "
+                                f"matrix and {len(solve.rhs)} right-hand sides; they must agree.")
+            for k, u in enumerate(solve.unknowns):
+                u = sp.sympify(u)
+                d = internal(f"a{k}", real=True)
+                mapping[u] = d
+                self.unknowns.append((u, d))
+            self.solve = [d for _, d in self.unknowns]
+            self.definite = bool(getattr(solve, "definite", True))
+            for i in range(n):
+                for j in range(i, n):
+                    flat.append(Mx[i, j])
+            flat += [sp.sympify(v) for v in solve.rhs]
+        self.n_solve_entries = len(flat)
+        for name, value in outputs.items():
+            shape, entries = _shape(value)
+            self.layout.append((name, shape, len(entries)))
+            flat += entries
+        codes = set(mapping.values())
+        memo = {}
+        subbed = []
+        for e0 in flat:
+            e = _replace(sp.sympify(e0), mapping, memo)
+            if transform is not None:
+                e = transform(e)
+            subbed.append(e)
+        stray_nodes = {e for e in _nodes(subbed) if (e.is_Symbol and e not in codes) or
+                       isinstance(e, (AppliedUndef, sp.Derivative))}
+        for e in subbed if stray_nodes else ():   # the exact test, only to name what is wrong
+            if (e.free_symbols - codes) or e.atoms(AppliedUndef) or e.has(sp.Derivative):
+                stray = e.free_symbols - codes | e.atoms(AppliedUndef) | e.atoms(sp.Derivative)
+                # name them as they were given (theta(t), not the dummy time inside)
+                undo = {d: k for k, d in mapping.items()}
+                what = sorted({_element_name(s.xreplace(undo)) for s in stray}) or ["derivatives"]
+                raise EmitError(what, f"the expressions contain {', '.join(what)}, which no argument of "
+                                f"{signature.name}({', '.join(a.name for a in signature.arguments)})"
+                                " provides; add them to an argument of the signature.")
+        self.generated = []
+
+        def gen():
+            k = 0
+            while True:
+                d = cse_cls(f"s{k}")
+                self.generated.append(d)
+                yield d
+                k += 1
+        reps, reduced = sp.cse(subbed, symbols=gen(), order="none")
+        late = set(self.solve or ())
+        early_reps, late_reps = [], []
+        for s_, e in reps:
+            if e.free_symbols & late:
+                late.add(s_)
+                late_reps.append((s_, e))
+            else:
+                early_reps.append((s_, e))
+        if any(e.free_symbols & late for e in reduced[:self.n_solve_entries]):
+            raise EmitError("the matrix or right-hand side of the solve contains its own unknowns.")
+        self.early, self.late, self.reps = early_reps, late_reps, reps
+        self.reduced = reduced
+        self.used = set().union(*(e.free_symbols for _, e in reps), *(e.free_symbols for e in reduced))
+        self._operations = None
+
+    def operations(self):
+        """``count_ops`` of the generated arithmetic (counted once, when first asked for)."""
+        if self._operations is None:
+            self._operations = int(sum(sp.count_ops(e) for _, e in self.reps) +
+                                   sum(sp.count_ops(e) for e in self.reduced))
+        return self._operations
+
+    @staticmethod
+    def key(outputs, signature, solve, transform):
+        """What the core depends on (the function's name only enters error messages)."""
+        outs = []
+        for name, value in outputs.items():
+            shape, entries = _shape(value)
+            outs.append((name, shape, tuple(entries)))
+        sol = None
+        if solve is not None:
+            Mx = sp.Matrix(solve.matrix)
+            sol = (tuple(map(sp.sympify, solve.unknowns)), Mx.shape, tuple(Mx),
+                   tuple(map(sp.sympify, solve.rhs)), bool(getattr(solve, "definite", True)))
+        return (signature.arguments, tuple(outs), sol, transform)
+
+
+#: The last few cores (:class:`_Core`), by :meth:`_Core.key`.
+_CORES: dict = {}
+_CORES_KEPT = 8
+
+
+def _core(outputs, signature, solve, transform):
+    try:
+        key = _Core.key(outputs, signature, solve, transform)
+        hash(key)
+    except (TypeError, sp.SympifyError):   # unhashable or not SymPy: no reuse, the core says why
+        return _Core(outputs, signature, solve, transform)
+    core = _CORES.pop(key, None)
+    if core is None:
+        core = _Core(outputs, signature, solve, transform)
+    _CORES[key] = core                      # most recent last
+    while len(_CORES) > _CORES_KEPT:
+        _CORES.pop(next(iter(_CORES)))
+    return core
+
+
 class _Program:
+    """A core (:class:`_Core`) named for one language: identifiers and the printer."""
+
     def __init__(self, outputs, signature, language, solve, transform=None):
         if language not in LANGUAGES:
             raise EmitError(f"unknown language {language!r}; choose one of {', '.join(LANGUAGES)}.")
@@ -324,103 +508,29 @@ class _Program:
         # Python returns the outputs (by position or as dict keys): their names are not code
         self.out_names = {name: name if language == "python" else namer.fresh(name)
                           for name in outputs}
-        mapping, self.idents, self.print_names = {}, {}, {}
-        # Internal symbols are positional (x0, p3, a1, s0) plain Symbols: SymPy orders terms by
-        # symbol name and class, so the arithmetic and its rounding do not depend on what the
-        # model calls its symbols (the generated Python is bit for bit what it was with x0/p0
-        # code). Should the expressions themselves contain such a symbol, Dummies are used.
-        given = set().union(*(sp.sympify(v).free_symbols for v in _flat_inputs(outputs, solve)))
-        cse_cls = sp.Dummy if any(re.fullmatch(r"s\d+", g.name) for g in given) else sp.Symbol
-
-        def internal(name, **assumptions):
-            sym = sp.Symbol(name, **assumptions)
-            return sp.Dummy(name, **assumptions) if sym in given else sym
-        self.code = {}   # argument name -> [(index, Dummy)]
+        core = _core(outputs, signature, solve, transform)
+        self.idents, self.print_names = {}, {}
+        self.code = {}   # argument name -> [(index, internal symbol)]
         for a in signature.arguments:
             entries = []
-            for k, e in enumerate(a.elements):
-                e = sp.sympify(e)
-                if e in mapping:
-                    raise EmitError(f"{_element_name(e)} is given twice in the signature "
-                                    f"(again in {a.name}); each element has one place.")
+            for k, d, e in core.code[a.name]:
                 ident = a.name if a.is_scalar else namer.fresh(_element_name(e))
-                # internally positional (x0, p3): SymPy orders terms by name, so the arithmetic
-                # and its rounding do not depend on what the model calls its symbols
-                d = internal(a.name if a.is_scalar else f"{a.name}{k}", real=True)
                 self.print_names[d] = ident
-                mapping[e] = d
                 self.idents[e] = ident
                 entries.append((k, d))
             self.code[a.name] = entries
-        self.solve = None
-        flat, self.layout = [], []
-        if solve is not None:
-            n = len(solve.unknowns)
-            Mx = sp.Matrix(solve.matrix)
-            if Mx.shape != (n, n) or len(solve.rhs) != n:
-                raise EmitError(f"the solve has {n} unknowns, a {Mx.shape[0]}x{Mx.shape[1]} "
-                                f"matrix and {len(solve.rhs)} right-hand sides; they must agree.")
-            unknown_codes = []
-            for k, u in enumerate(solve.unknowns):
-                u = sp.sympify(u)
-                ident = namer.fresh(_element_name(u))
-                d = internal(f"a{k}", real=True)
-                self.print_names[d] = ident
-                mapping[u] = d
-                self.idents[u] = ident
-                unknown_codes.append(d)
-            self.solve = unknown_codes
-            self.definite = bool(getattr(solve, "definite", True))
-            for i in range(n):
-                for j in range(i, n):
-                    flat.append(Mx[i, j])
-            flat += [sp.sympify(v) for v in solve.rhs]
-        self.n_solve_entries = len(flat)
-        for name, value in outputs.items():
-            shape, entries = _shape(value)
-            self.layout.append((name, shape, len(entries)))
-            flat += entries
-        self.mapping = mapping
+        for u, d in core.unknowns:
+            ident = namer.fresh(_element_name(u))
+            self.print_names[d] = ident
+            self.idents[u] = ident
+        for k, d in enumerate(core.generated):
+            self.print_names[d] = namer.fresh(f"s{k}")
+        self.solve, self.definite = core.solve, core.definite
+        self.n_solve_entries, self.layout = core.n_solve_entries, core.layout
+        self.early, self.late, self.reduced, self.used = core.early, core.late, core.reduced, \
+            core.used
+        self.operations = core.operations
         self.pr = _PRINTERS[language](self.print_names).doprint
-        codes = set(mapping.values())
-        subbed = []
-        for e0 in flat:
-            e = sp.sympify(e0).xreplace(mapping)
-            if transform is not None:
-                e = transform(e)
-            if (e.free_symbols - codes) or e.atoms(AppliedUndef) or e.has(sp.Derivative):
-                stray = e.free_symbols - codes | e.atoms(AppliedUndef) | e.atoms(sp.Derivative)
-                # name them as they were given (theta(t), not the dummy time inside)
-                undo = {d: k for k, d in mapping.items()}
-                what = sorted({_element_name(s.xreplace(undo)) for s in stray}) or ["derivatives"]
-                raise EmitError(what, f"the expressions contain {', '.join(what)}, which no argument of "
-                                f"{signature.name}({', '.join(a.name for a in signature.arguments)})"
-                                " provides; add them to an argument of the signature.")
-            subbed.append(e)
-
-        def gen():
-            k = 0
-            while True:
-                d = cse_cls(f"s{k}")
-                self.print_names[d] = namer.fresh(f"s{k}")
-                yield d
-                k += 1
-        reps, reduced = sp.cse(subbed, symbols=gen(), order="none")
-        late = set(self.solve or ())
-        early_reps, late_reps = [], []
-        for s, e in reps:
-            if e.free_symbols & late:
-                late.add(s)
-                late_reps.append((s, e))
-            else:
-                early_reps.append((s, e))
-        if any(e.free_symbols & late for e in reduced[:self.n_solve_entries]):
-            raise EmitError("the matrix or right-hand side of the solve contains its own unknowns.")
-        self.early, self.late = early_reps, late_reps
-        self.reduced = reduced
-        self.operations = int(sum(sp.count_ops(e) for _, e in reps) +
-                              sum(sp.count_ops(e) for e in reduced))
-        self.used = set().union(*(e.free_symbols for _, e in reps), *(e.free_symbols for e in reduced))
 
     def ident(self, d):
         return self.print_names[d]
