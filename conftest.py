@@ -118,6 +118,10 @@ SLOW_TESTS = (
     "test_stage04_checks.py::test_leg_ik_slider_of_the_3prr",
     "test_codegen.py::test_c_source_compiles_and_matches_python",
     "test_release.py::test_release_command_writes_and_reports",
+    # issue 23 (the compiled loop in simulate; 5-7 s each at a load of 13 on two cores)
+    "test_simulate.py::test_compiled_four_bar_through_its_statespace",
+    "test_simulate.py::test_compiled_chain_run_is_scipys_run_and_conserves_energy",
+    "test_simulate.py::test_what_the_compiled_loop_does_not_run_is_said",
 )
 # fixtures (tests/conftest.py) that execute notebooks: a test using one is a kernel test
 KERNEL_FIXTURES = {"solution_records", "solution_assignment", "run_notebook"}

@@ -45,7 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import integrate
 
-from .stepping import FixedStepEvents, Run, event_list, integrate_projected
+from .stepping import (FixedStepEvents, Run, SimulationError, event_list, integrate_projected)
+from .stepping import check_span as _check_span, check_t_eval as _check_t_eval
 
 __all__ = ["simulate", "SimulationResult", "SimulationError", "METHODS", "FixedStepMethod"]
 
@@ -62,42 +63,6 @@ _COND_LIMIT = 1e10
 # LSODA, however, may retry forever at the same time.
 _MAX_TROUBLES = 5000
 _MAX_FIXED_STEPS = 10_000_000
-
-
-class SimulationError(RuntimeError):
-    """A simulation that could not be carried to the end.
-
-    Attributes
-    ----------
-    time : float
-        When (s) the trouble was met: the evaluation that gave a non-finite derivative or a
-        singular mass matrix, or the last step reached when the step size collapsed.
-    cause : str
-        ``"non-finite state"`` (the state or its derivative became inf or NaN),
-        ``"singular mass matrix"`` (M singular, not positive definite or with a huge condition
-        number) or ``"step-size collapse"`` (the adaptive solver could not take a step: the
-        solution blows up or the system is extremely stiff).
-    state : numpy.ndarray or None
-        The state ``x = [q, u]`` where the trouble was met, when known.
-
-    Examples
-    --------
-    A compound pendulum without inertia and with its mass at the pivot has ``M = 0``:
-
-    >>> import course_lib as cl
-    >>> from course_lib.simulate import simulate, SimulationError
-    >>> try:
-    ...     simulate(cl.single_pendulum(), [0.1, 0.0], (0.0, 1.0), p={"I": 0.0, "a": 0.0})
-    ... except SimulationError as err:
-    ...     print(err.cause, "at t =", err.time)
-    singular mass matrix at t = 0.0
-    """
-
-    def __init__(self, message, *, time, cause, state=None):
-        super().__init__(message)
-        self.time = float(time)
-        self.cause = cause
-        self.state = None if state is None else np.array(state, dtype=float)
 
 
 @dataclass(frozen=True, repr=False, eq=False)
@@ -142,6 +107,12 @@ class SimulationResult:
         As solve_ivp's: 0 when ``t_end`` was reached, 1 when a terminal event stopped the run.
     t_events, x_events : list of numpy.ndarray or None
         With ``events``: for each event function, the times and states of its crossings.
+    engine : str
+        What integrated: ``"compiled"`` (SciPy's RK45/RK23 as one C loop around the compiled
+        right-hand side, :mod:`course_lib.codegen.adaptive`), ``"solve_ivp"`` or ``"fixed-step"``.
+    engine_note : str
+        Why a system with a compiled right-hand side was not run by the compiled loop (or how
+        that run ended); ``""`` otherwise.
 
     Examples
     --------
@@ -175,6 +146,8 @@ class SimulationResult:
     status: int = 0
     t_events: list | None = None
     x_events: list | None = None
+    engine: str = "solve_ivp"
+    engine_note: str = ""
 
     def __repr__(self):
         span = f"[{self.t[0]:g}, {self.t[-1]:g}] s" if len(self.t) else "no samples"
@@ -571,35 +544,6 @@ def _from_monitor(prob, method_name, mon, fallback_time, fallback_state):
 
 
 # --- integration ----------------------------------------------------------------------------------
-def _check_span(t_span):
-    try:
-        t0, t1 = (float(v) for v in t_span)
-    except (TypeError, ValueError):
-        raise ValueError(f"t_span must be a pair (t0, t_end) of numbers, got {t_span!r}.") from None
-    if not (math.isfinite(t0) and math.isfinite(t1)):
-        raise ValueError(f"t_span = ({t0}, {t1}) must be finite.")
-    if not t1 > t0:
-        raise ValueError(f"t_span = ({t0:g}, {t1:g}) is not increasing: give (t0, t_end) with "
-                         "t_end > t0.")
-    return t0, t1
-
-
-def _check_t_eval(t_eval, t0, t1):
-    if t_eval is None:
-        return None
-    te = _vector(t_eval, "t_eval")
-    if te.ndim != 1 or te.size == 0:
-        raise ValueError("t_eval must be a non-empty 1-D sequence of times.")
-    if not np.all(np.isfinite(te)):
-        raise ValueError("t_eval must be finite.")
-    if te[0] < t0 or te[-1] > t1:
-        raise ValueError(f"t_eval must lie within t_span = ({t0:g}, {t1:g}); it spans "
-                         f"[{te.min():g}, {te.max():g}].")
-    if np.any(np.diff(te) <= 0):
-        raise ValueError("t_eval must be strictly increasing.")
-    return te
-
-
 def _check_dt(dt, fixed, method_name, t0, t1):
     if not fixed:
         if dt is not None:
@@ -751,7 +695,8 @@ def _samples(prob, t, X, outputs):
 
 
 def simulate(system, x0, t_span, *, method="RK45", p=None, inputs=None, t_eval=None, rtol=1e-8,
-             atol=1e-10, dt=None, max_step=np.inf, outputs=True, events=None) -> SimulationResult:
+             atol=1e-10, dt=None, max_step=np.inf, outputs=True, events=None,
+             compiled=None) -> SimulationResult:
     """Integrate a model (or any ODE ``x' = rhs(t, x)``) from ``x0`` over ``t_span``.
 
     Parameters
@@ -793,6 +738,16 @@ def simulate(system, x0, t_span, *, method="RK45", p=None, inputs=None, t_eval=N
         :attr:`SimulationResult.t_events` and ``x_events``. The fixed-step methods locate a
         crossing by linear interpolation within the step and stop after the step of the first
         terminal one.
+
+    compiled : None, bool, optional
+        ``RK45`` and ``RK23`` of a system whose right-hand side is compiled C (a model of
+        ``codegen.COMPILED_MIN_N`` speeds or more, a constrained model's saddle-point solve) run
+        as one compiled C loop (:mod:`course_lib.codegen.adaptive`: SciPy's algorithm step for
+        step, the same samples and ``nfev`` to round-off) unless the run needs what only
+        solve_ivp does (events, inputs that are a function ``r(t, x)``); then solve_ivp runs it
+        and :attr:`SimulationResult.engine_note` says why. None (default): so. False: always
+        solve_ivp. True: the compiled loop or a ValueError saying why not. A run the compiled
+        loop cannot finish is run again by solve_ivp, which diagnoses the failure.
 
     A :class:`~course_lib.statespace.StateSpace` (or a constrained model, which goes through
     :func:`course_lib.statespace.statespace`) with ``stabilization="projection"`` is projected
@@ -872,9 +827,16 @@ def simulate(system, x0, t_span, *, method="RK45", p=None, inputs=None, t_eval=N
     if project is not None:
         x0 = project(t0, x0)
 
+    stepper, note = _compiled_loop(prob, name, fixed, events, compiled)
     start = _time.process_time()
     with np.errstate(all="ignore"):
-        if fixed:
+        run = None
+        if stepper is not None:
+            run, note = _try_compiled(stepper, prob, project, x0, t0, t1, t_eval, rtol, atol,
+                                      max_step)
+        if run is not None:
+            pass
+        elif fixed:
             run = _integrate_fixed(prob, tab, x0, t0, t1, dt, t_eval, events, project)
         elif project is not None:
             def segment(x, a, b):
@@ -887,9 +849,12 @@ def simulate(system, x0, t_span, *, method="RK45", p=None, inputs=None, t_eval=N
                                       events)
     cpu = _time.process_time() - start
     t, X = run.t, run.x
+    engine = "fixed-step" if fixed else ("compiled" if stepper is not None and not note else
+                                          "solve_ivp")
     common = dict(state_names=tuple(prob.state_names), method=name, nfev=run.nfev,
                   cpu_time=cpu, success=run.status >= 0, message=run.message,
-                  status=run.status, t_events=run.t_events, x_events=run.x_events)
+                  status=run.status, t_events=run.t_events, x_events=run.x_events,
+                  engine=engine, engine_note=note)
     if prob.numeric is None:
         return SimulationResult(t=t, x=X, q=None, u=None, kinetic=None, potential=None,
                                 energy=None, outputs={}, r=None, p=None, **common)
@@ -897,6 +862,78 @@ def simulate(system, x0, t_span, *, method="RK45", p=None, inputs=None, t_eval=N
     return SimulationResult(t=t, x=X, q=X[:, :prob.nq], u=X[:, prob.nq:], kinetic=T,
                             potential=V, energy=None if T is None else T + V, outputs=out, r=R,
                             p=prob.p, **common)
+
+
+#: solve_ivp's message for a run that reached t_end (the compiled loop's run says the same).
+_REACHED = "The solver successfully reached the end of the integration interval."
+
+
+def _compiled_loop(prob, name, fixed, events, compiled):
+    """``(stepper or None, note)``: the compiled RK45/RK23 loop when the run allows it, else
+    why not (said only when the system's right-hand side is compiled C)."""
+    if compiled not in (None, True, False):
+        raise TypeError(f"compiled must be None, True or False, got {compiled!r}.")
+    if compiled is False:
+        return None, ""
+    f = prob.numeric
+    if fixed:
+        why = f"{name} is a fixed-step method (the compiled fixed-step loop is " \
+            "course_lib.solvers.compiled_stepper)"
+    elif f is None:
+        why = "a plain rhs(t, x) has no compiled right-hand side"
+    else:
+        from .codegen.adaptive import unsupported
+        why = unsupported(f, name)
+    if why is None and events is not None:
+        why = "events are located by solve_ivp; the compiled loop has none"
+    if why is None and prob.r_fun is not None:
+        why = "inputs is a function r(t, x), which the compiled loop cannot call"
+    if why is None and prob.direct is None:
+        why = "the right-hand side is not the system's own"
+    if why is None:
+        from .codegen.adaptive import adaptive_stepper
+        return adaptive_stepper(f, name), ""
+    if compiled:
+        raise ValueError(f"compiled=True, but the compiled loop cannot run {prob.name}: {why}. "
+                         "Leave compiled=None to let solve_ivp run it.")
+    worth_saying = not fixed and getattr(f, "backend", None) == "c"
+    return None, (f"solve_ivp ran it: {why}" if worth_saying else "")
+
+
+def _try_compiled(stepper, prob, project, x0, t0, t1, t_eval, rtol, atol, max_step):
+    """``(Run, "")`` of the compiled loop, or ``(None, why)`` when it stopped (solve_ivp then
+    runs it again and diagnoses)."""
+    try:
+        if project is None:
+            return _run_compiled(stepper, prob, x0, t0, t1, t_eval, rtol, atol, max_step), ""
+
+        def piece(x, a, b):
+            return _run_compiled(stepper, prob, x, a, b, None, rtol, atol, max_step)
+        return integrate_projected(piece, x0, t0, t1, t_eval, None, project,
+                                   prob.numeric.projection_interval), ""
+    except (SimulationError, ValueError) as exc:
+        return None, f"the compiled loop stopped ({exc}); solve_ivp ran it again"
+
+
+def _run_compiled(stepper, prob, x0, t0, t1, t_eval, rtol, atol, max_step):
+    """One run of the compiled loop as a :class:`~course_lib.stepping.Run` (rows grown as
+    needed when every step is a sample)."""
+    from .codegen.adaptive import CAPACITY
+    rows = 1024
+    while True:
+        try:
+            out = stepper.run(x0, (t0, t1), rtol=rtol, atol=atol, t_eval=t_eval,
+                              inputs=prob.r if prob.n_inputs else None, p=prob.p,
+                              max_step=max_step, max_steps=rows)
+            break
+        except SimulationError as err:
+            if err.cause != CAPACITY or t_eval is not None:
+                raise
+            rows *= 8
+    if not np.all(np.isfinite(out.x)):
+        raise SimulationError("the compiled loop reached a non-finite state", time=t1,
+                              cause=NONFINITE)
+    return Run(out.t, out.x, out.nfev, _REACHED, 0)
 
 
 def _projection(prob):

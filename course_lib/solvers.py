@@ -362,8 +362,9 @@ def compare_solvers(system, x0, t_span, *, methods=("ode3", "ode4", "ode5", "RK4
             else:
                 opts = dict(dt=dt) if fixed else dict(rtol=rtol, atol=atol)
                 start = time.process_time()
+                # compiled=False: this row is SciPy's loop ("RK45 (compiled)" is the other one)
                 res = simulate(system, x0, (t0, t1), method=m, p=pv, inputs=r, t_eval=t_eval,
-                               outputs=False, **opts)
+                               outputs=False, compiled=False, **opts)
                 cpu = time.process_time() - start
                 xs, nfev, kind = res.x[:, k], res.nfev, "fixed" if fixed else "adaptive"
             err = float(np.max(np.abs(xs - ref_x))) / scale

@@ -294,6 +294,9 @@ class StateSpace:
         ``solve(t, x, r, p, alpha) -> (x', z)``, cse'd entries and an unrolled LDL^T.
     backend : {"python", "c"}
         What evaluates that solve (``"c"``: the emitted C, compiled; the Python is its fallback).
+    c_source : str
+        Backend ``"c"``: the C of that solve, ``int course_solve(t, x, r, p, alpha, xdot, z)``
+        (``""`` otherwise); :func:`course_lib.simulate` builds it into the compiled RK45 loop.
 
     Examples
     --------
@@ -339,6 +342,9 @@ class StateSpace:
     _saddle: object = None
     source: str = ""
     backend: str = "python"
+    #: backend "c": the C of ``course_solve(t, x, r, p, alpha, xdot, z)`` (the compiled loops
+    #: of :mod:`course_lib.codegen.adaptive` build it in)
+    c_source: str = ""
 
     @property
     def output_names(self) -> list:
@@ -710,7 +716,7 @@ def _build(pc, parameters, defaults, energy, stabilization, alpha, interval, nam
     A_s, b_s, qdot_s = (lay.sub(m, "the equations") for m in (A, b, qdot))
     kernel_exprs = qdot_s.col_join(A_s.reshape(nz * nz, 1)).col_join(b_s)
     saddle = _saddle_point(A_s, b_s, len(u), nz, lay.t) if nz <= _UNROLL_MAX else None
-    source, chosen = "", "python"
+    source, chosen, c_source = "", "python", ""
     if saddle is not None:
         # the hot path: one function, cse'd entries and the unrolled LDL^T of the saddle point
         from .codegen.emit import Solve, emit
@@ -725,8 +731,9 @@ def _build(pc, parameters, defaults, energy, stabilization, alpha, interval, nam
             c = emit({"xdot": list(qdot_s) + lay.a, "z": [-m for m in mu]},
                      _signature("course_solve", args), "c",
                      solve=Solve(tuple(lay.a + mu), K, tuple(rhs_k), definite=False))
+            c_source = "#include <math.h>\n\n" + c.source
             saddle_fun = compiled_solve(
-                "#include <math.h>\n\n" + c.source, "course_solve", nx=len(q) + len(u),
+                c_source, "course_solve", nx=len(q) + len(u),
                 nr=len(lay.r), np_=len(lay.p), outputs=(len(q) + len(u), len(z)),
                 fallback=saddle_fun)
             chosen = "c"
@@ -783,7 +790,7 @@ def _build(pc, parameters, defaults, energy, stabilization, alpha, interval, nam
         _rows={"nz": nz, "ne": ne, "mh": mh, "nc": mh + mn},
         _zero_inputs=[0.0] * len(pc["inputs"]), extra_names=list(extra), _extra=extra_fun,
         _fast=_unrolled_solver(nz, len(q)) if 0 < nz <= _UNROLL_MAX else None,
-        _saddle=saddle_fun, source=source, backend=chosen,
+        _saddle=saddle_fun, source=source, backend=chosen, c_source=c_source,
         _defaults={str(k.name if isinstance(k, sp.Symbol) else k): float(v)
                    for k, v in (defaults or {}).items()})
 

@@ -11,6 +11,9 @@ step, and integration in segments with a projection onto a constraint manifold b
   starts from the projected end of the previous one.
 
 Written here because SciPy offers neither; :class:`Run` is what one integration produced.
+:class:`SimulationError` and the checks of ``t_span`` and ``t_eval`` stand here, below both
+integrators (:mod:`course_lib.simulate` and the compiled loop of
+:mod:`course_lib.codegen.adaptive`), which raise and check alike.
 """
 from __future__ import annotations
 
@@ -19,7 +22,81 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Run", "FixedStepEvents", "event_list", "integrate_projected"]
+__all__ = ["Run", "FixedStepEvents", "event_list", "integrate_projected", "SimulationError",
+           "check_span", "check_t_eval"]
+
+
+class SimulationError(RuntimeError):
+    """A simulation that could not be carried to the end.
+
+    Attributes
+    ----------
+    time : float
+        When (s) the trouble was met: the evaluation that gave a non-finite derivative or a
+        singular mass matrix, or the last step reached when the step size collapsed.
+    cause : str
+        ``"non-finite state"`` (the state or its derivative became inf or NaN),
+        ``"singular mass matrix"`` (M singular, not positive definite or with a huge condition
+        number) or ``"step-size collapse"`` (the adaptive solver could not take a step: the
+        solution blows up or the system is extremely stiff).
+    state : numpy.ndarray or None
+        The state ``x = [q, u]`` where the trouble was met, when known.
+
+    Examples
+    --------
+    A compound pendulum without inertia and with its mass at the pivot has ``M = 0``:
+
+    >>> import course_lib as cl
+    >>> from course_lib.simulate import simulate, SimulationError
+    >>> try:
+    ...     simulate(cl.single_pendulum(), [0.1, 0.0], (0.0, 1.0), p={"I": 0.0, "a": 0.0})
+    ... except SimulationError as err:
+    ...     print(err.cause, "at t =", err.time)
+    singular mass matrix at t = 0.0
+    """
+
+    def __init__(self, message, *, time, cause, state=None):
+        super().__init__(message)
+        self.time = float(time)
+        self.cause = cause
+        self.state = None if state is None else np.array(state, dtype=float)
+
+
+
+def check_span(t_span):
+    """``(t0, t_end)`` as floats, or a ValueError saying what is wrong with ``t_span``."""
+    try:
+        t0, t1 = (float(v) for v in t_span)
+    except (TypeError, ValueError):
+        raise ValueError(f"t_span must be a pair (t0, t_end) of numbers, got {t_span!r}.") from None
+    if not (math.isfinite(t0) and math.isfinite(t1)):
+        raise ValueError(f"t_span = ({t0}, {t1}) must be finite.")
+    if not t1 > t0:
+        raise ValueError(f"t_span = ({t0:g}, {t1:g}) is not increasing: give (t0, t_end) with "
+                         "t_end > t0.")
+    return t0, t1
+
+
+def check_t_eval(t_eval, t0, t1):
+    """``t_eval`` as a float array within ``[t0, t1]`` and increasing (None stays None), or a
+    ValueError saying what is wrong."""
+    if t_eval is None:
+        return None
+    try:
+        te = np.atleast_1d(np.array(t_eval, dtype=float))
+    except (TypeError, ValueError):
+        raise TypeError(f"t_eval must be a sequence of numbers, got {t_eval!r}.") from None
+    if te.ndim != 1 or te.size == 0:
+        raise ValueError("t_eval must be a non-empty 1-D sequence of times.")
+    if not np.all(np.isfinite(te)):
+        raise ValueError("t_eval must be finite.")
+    if te[0] < t0 or te[-1] > t1:
+        raise ValueError(f"t_eval must lie within t_span = ({t0:g}, {t1:g}); it spans "
+                         f"[{te.min():g}, {te.max():g}].")
+    if np.any(np.diff(te) <= 0):
+        raise ValueError("t_eval must be strictly increasing.")
+    return te
+
 
 
 @dataclass

@@ -76,8 +76,6 @@ KNOWN_UPWARD = {
         "platform kinds wired in by hand: platforms family register() (platforms step)",
     ("course_lib.check.kinds", "course_lib.check.platform_dynamics"):
         "platform kinds wired in by hand: platforms family register() (platforms step)",
-    ("course_lib.codegen.adaptive", "course_lib.simulate"):
-        "time-span checks borrowed from simulate: move them to stepping (codegen step)",
     ("course_lib.viz", "course_lib.viz.platform"):
         "viz base re-exports the platforms' pictures: platforms family (platforms step)",
 }
@@ -103,8 +101,6 @@ KNOWN_PRIVATE = {
     ("course_lib.check.platform_dynamics", "course_lib.check.platform",
      "_begin _choice _joint_names _kin _platform_model _program _run"):
         "the platform judges' common steps: one module of families/platforms (platforms step)",
-    ("course_lib.codegen.adaptive", "course_lib.simulate", "_check_span _check_t_eval"):
-        "time-span checks: public in stepping (codegen step)",
     ("course_lib.codegen.export", "course_lib.codegen", "_Prepared _as_eom"):
         "codegen's preparation: public in a codegen module of its own (codegen step)",
     ("course_lib.control", "course_lib.codegen", "_as_eom"):

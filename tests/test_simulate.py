@@ -446,3 +446,113 @@ def test_projection_is_applied_between_steps_of_a_constrained_statespace():
         np.testing.assert_allclose(res.outputs["phi1_dot"], 0.0, atol=1e-12)
         loose = simulate(ss.stabilized(None), x0, (0.0, 5.0), method=method, **opts)
         assert np.abs(np.hypot(loose.q[:, 0], loose.q[:, 1]) - 1.0).max() > 1e-6
+
+
+# --- the compiled loop (codegen.adaptive) as simulate's engine for compiled models -----------------
+def _pair(system, x0, t_span, **options):
+    """The same run by the compiled loop and by solve_ivp."""
+    fast = simulate(system, x0, t_span, **options)
+    slow = simulate(system, x0, t_span, compiled=False, **options)
+    return fast, slow
+
+
+def test_compiled_chain_run_is_scipys_run_and_conserves_energy():
+    """The undamped 4-link chain (C rhs): solve_ivp's RK45 (its samples to 1e-9, its number
+    of steps), and T + V constant to the tolerance over 10 s (an independent check: physics).
+    (The steps themselves agree to round-off only where the error estimate is well above it:
+    at atol 1e-12 the first steps of a chain starting at rest are set by round-off, and the
+    loop sums in another order than NumPy.)"""
+    chain = cl.pendulum_chain(4)
+    x0 = [0.9, -0.4, 0.3, 0.2, 0.0, 0.0, 0.0, 0.0]
+    fast, slow = _pair(chain, x0, (0.0, 10.0), rtol=1e-10, atol=1e-12)
+    assert fast.engine == "compiled" and fast.engine_note == "" and slow.engine == "solve_ivp"
+    assert fast.t.size > 1024                                # the rows grew (from 1024)
+    assert abs(fast.t.size - slow.t.size) <= 0.02 * slow.t.size
+    assert abs(fast.nfev - slow.nfev) <= 0.02 * slow.nfev
+    assert fast.message == slow.message and fast.success and fast.status == 0
+    assert fast.t[0] == 0.0 and fast.t[-1] == 10.0 and np.all(np.diff(fast.t) > 0)
+    E = fast.energy
+    assert np.ptp(E) < 1e-7 * np.max(np.abs(fast.kinetic))
+    te = np.linspace(0.0, 10.0, 201)
+    a, b = _pair(chain, x0, (0.0, 10.0), t_eval=te, rtol=1e-8, atol=1e-10)
+    assert a.engine == "compiled" and np.array_equal(a.t, te)
+    np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-9)
+    assert set(a.outputs) == set(b.outputs) and a.outputs
+
+
+def test_compiled_run_with_constant_inputs_and_parameters():
+    chain = cl.pendulum_chain(3, torque=True)
+    x0 = np.zeros(6)
+    opts = dict(inputs=[0.02, 0.0, -0.01], p={"m1": 0.3}, t_eval=np.linspace(0, 2, 21))
+    fast, slow = _pair(chain, x0, (0.0, 2.0), **opts)
+    assert fast.engine == "compiled"
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(fast.r, slow.r)
+    assert np.abs(fast.x[-1]).max() > 1e-3          # the torques moved it
+
+
+def test_compiled_furuta_numeric_is_run_by_the_loop():
+    """A model below COMPILED_MIN_N runs compiled when its NumericModel is built with C."""
+    model = cl.furuta_pendulum()
+    f = codegen.numeric(model, backend="c")
+    x0 = [0.0, 0.3, 0.0, 0.0]
+    te = np.linspace(0.0, 3.0, 31)
+    fast = simulate(f, x0, (0.0, 3.0), t_eval=te)
+    slow = simulate(codegen.numeric(model, backend="python"), x0, (0.0, 3.0), t_eval=te)
+    assert fast.engine == "compiled" and slow.engine == "solve_ivp" and slow.engine_note == ""
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-9)
+
+
+def test_compiled_four_bar_through_its_statespace():
+    """The four-bar's saddle-point solve in C: Baumgarte in one loop, projection in segments."""
+    from course_lib import four_bar_dynamics
+    model = cl.four_bar()
+    dyn = four_bar_dynamics.numeric(model)
+    x0 = dyn.initial_state(0.5, 0.0, branch="open")
+    ss = cl.statespace(model)
+    assert ss.backend == "c" and "course_solve" in ss.c_source
+    te = np.linspace(0.0, 2.0, 41)
+    fast, slow = _pair(ss, x0, (0.0, 2.0), t_eval=te)
+    assert fast.engine == "compiled" and fast.nfev == slow.nfev
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.outputs["phi1"], 0.0, atol=1e-6)
+    proj = ss.stabilized("projection")
+    fast, slow = _pair(proj, x0, (0.0, 1.0), t_eval=te[:21])
+    assert fast.engine == "compiled"
+    np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.outputs["phi1"], 0.0, atol=1e-10)
+
+
+def test_what_the_compiled_loop_does_not_run_is_said():
+    chain = cl.pendulum_chain(3, torque=True)
+    x0 = np.zeros(6)
+    cases = {
+        "events": (dict(events=lambda t, x: x[0] - 1.0), "events are located by solve_ivp"),
+        "inputs r(t, x)": (dict(inputs=lambda t, x: [0.0, 0.0, 0.0]), "inputs is a function"),
+        "DOP853": (dict(method="DOP853"), "runs RK45 and RK23"),
+    }
+    for what, (opts, words) in cases.items():
+        res = simulate(chain, x0, (0.0, 0.5), **opts)
+        assert res.engine == "solve_ivp" and words in res.engine_note, what
+        with pytest.raises(ValueError, match=f"compiled=True, but the compiled loop cannot run.*{words}"):
+            simulate(chain, x0, (0.0, 0.5), compiled=True, **opts)
+    assert simulate(chain, x0, (0.0, 0.5), method="RK23").engine == "compiled"
+    fixed = simulate(chain, x0, (0.0, 0.1), method="ode4", dt=0.01)
+    assert fixed.engine == "fixed-step" and fixed.engine_note == ""
+    small = simulate(cl.double_pendulum(), [0.1, 0, 0, 0], (0.0, 0.5))   # Python rhs: no note
+    assert small.engine == "solve_ivp" and small.engine_note == ""
+    with pytest.raises(ValueError, match="not compiled C"):
+        simulate(cl.double_pendulum(), [0.1, 0, 0, 0], (0.0, 0.5), compiled=True)
+    with pytest.raises(TypeError, match="compiled must be None, True or False"):
+        simulate(chain, x0, (0.0, 0.5), compiled="yes")
+
+
+def test_a_run_the_compiled_loop_refuses_is_run_by_solve_ivp():
+    """rtol below 100 machine epsilons: the loop refuses it, solve_ivp runs (and warns, as
+    SciPy does: it raises rtol to that floor); the note says what happened."""
+    chain = cl.pendulum_chain(3)
+    with pytest.warns(UserWarning, match="rtol"):
+        res = simulate(chain, [0.2, 0.0, 0.0, 0.0, 0.0, 0.0], (0.0, 0.05), rtol=1e-15)
+    assert res.engine == "solve_ivp" and res.success
+    assert "the compiled loop stopped (rtol must be" in res.engine_note
+    assert "solve_ivp ran it again" in res.engine_note

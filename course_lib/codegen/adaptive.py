@@ -34,15 +34,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..stepping import SimulationError, check_span, check_t_eval
 from .compiled import CompiledLoop
 
-__all__ = ["compiled_adaptive", "AdaptiveStepper", "AdaptiveRun", "ADAPTIVE_METHODS"]
+__all__ = ["compiled_adaptive", "AdaptiveStepper", "AdaptiveRun", "ADAPTIVE_METHODS",
+           "adaptive_stepper", "unsupported", "CAPACITY"]
 
 ADAPTIVE_METHODS = ("RK45", "RK23")
 _STATUS = {1: "the step size fell below 10 ulp(t) (the step control could not meet the "
               "tolerances)",
            2: "the right-hand side failed (mass matrix not positive definite)",
            3: "more accepted steps than max_steps"}
+#: The cause of a run that filled its rows (``max_steps``) before ``t_end``.
+CAPACITY = _STATUS[3]
 
 
 def _tableau(method):
@@ -249,6 +253,13 @@ class AdaptiveRun:
     method: str
 
 
+def _state(x0, nx):
+    arr = np.asarray(x0, dtype=float).ravel()
+    if arr.size != nx or not np.all(np.isfinite(arr)):
+        raise ValueError(f"x0 must be {nx} finite numbers (the state), got {arr.tolist()}.")
+    return arr
+
+
 class AdaptiveStepper(CompiledLoop):
     """SciPy's RK45 or RK23 compiled together with a model's right-hand side.
 
@@ -275,10 +286,9 @@ class AdaptiveStepper(CompiledLoop):
         positive, and ``course_lib.SimulationError`` when the step control fails or the
         right-hand side does.
         """
-        from ..simulate import SimulationError, _check_span, _check_t_eval
         f = self.numeric
-        x0 = f.check_state(x0, "x0")
-        t0, t1 = _check_span(t_span)
+        x0 = f.check_state(x0, "x0") if hasattr(f, "check_state") else _state(x0, self.nx)
+        t0, t1 = check_span(t_span)
         rtol = float(rtol)
         if not (math.isfinite(rtol) and rtol >= 100 * np.finfo(float).eps):
             raise ValueError(f"rtol must be a finite number >= 100 machine epsilons (2.2e-14), "
@@ -298,7 +308,7 @@ class AdaptiveStepper(CompiledLoop):
             if not (0 < fs <= t1 - t0):
                 raise ValueError(f"first_step must be positive and at most t_end - t0 = "
                                  f"{t1 - t0:g} s, got {fs:g}.")
-        te = _check_t_eval(t_eval, t0, t1)
+        te = check_t_eval(t_eval, t0, t1)
         r, pv = self._inputs_and_params(inputs, p)
         rows = te.size if te is not None else int(max_steps) + 1
         te_buf = np.zeros(1) if te is None else np.ascontiguousarray(te)
@@ -333,6 +343,9 @@ def compiled_adaptive(system, method="RK45") -> AdaptiveStepper:
         :meth:`course_lib.dae.Reduction.eom`).
     method : {"RK45", "RK23"}
 
+    See :func:`adaptive_stepper` for a :class:`~course_lib.codegen.NumericModel` or a
+    :class:`~course_lib.statespace.StateSpace` already built with compiled C.
+
     Examples
     --------
     >>> import numpy as np, course_lib as cl
@@ -354,3 +367,58 @@ def compiled_adaptive(system, method="RK45") -> AdaptiveStepper:
     f = numeric(system, backend="c")
     source = f.c_source + "\n" + _loop_source(method, f.nq + f.n, "course_rhs")
     return AdaptiveStepper(f, method, source)
+
+
+def unsupported(system, method) -> str | None:
+    """Why :func:`adaptive_stepper` cannot run ``system`` with ``method``; None when it can.
+
+    ``system`` is what :func:`course_lib.simulate` integrates: a
+    :class:`~course_lib.codegen.NumericModel` or a :class:`~course_lib.statespace.StateSpace`.
+    """
+    if method not in ADAPTIVE_METHODS:
+        return (f"the compiled loop runs {' and '.join(ADAPTIVE_METHODS)} (SciPy's explicit "
+                f"pairs), not {method}")
+    if getattr(system, "backend", None) != "c" or not getattr(system, "c_source", ""):
+        return ("its right-hand side is not compiled C (backend 'python': below "
+                "codegen.COMPILED_MIN_N speeds, without a C compiler, or a constrained system "
+                "without the emitted saddle-point solve)")
+    return None
+
+
+def _statespace_rhs(ss):
+    """``course_rhs`` around a StateSpace's ``course_solve``: x' of the saddle-point solve at
+    the system's Baumgarte rate (0 without Baumgarte), the unknowns dropped."""
+    alpha = ss.alpha if ss.stabilization == "baumgarte" else 0.0
+    nz = max(1, len(ss.unknown_names))
+    return (f"{ss.c_source}\n"
+            "static int course_rhs(double t, const double *x, const double *r, const double *p,\n"
+            "                      double *xdot)\n{\n"
+            f"    double z[{nz}];\n"
+            f"    return course_solve(t, x, r, p, {float(alpha)!r}, xdot, z);\n}}\n")
+
+
+def adaptive_stepper(system, method="RK45") -> AdaptiveStepper:
+    """SciPy's RK45 or RK23 compiled around the C that ``system`` already evaluates.
+
+    ``system``: a :class:`~course_lib.codegen.NumericModel` with ``backend == "c"``, or a
+    :class:`~course_lib.statespace.StateSpace` with ``backend == "c"`` (its saddle-point solve;
+    the Baumgarte rate of its stabilization is built in, so :meth:`StateSpace.stabilized` gives
+    another loop). Built once per system and method (kept on the system; the library is cached
+    on disk by :func:`course_lib.codegen.compiled.build`).
+
+    Raises ``ValueError`` saying why (:func:`unsupported`) when it cannot.
+    """
+    why = unsupported(system, method)
+    if why is not None:
+        raise ValueError(f"no compiled loop for this system: {why}.")
+    kept = getattr(system, "_adaptive_steppers", None)
+    if kept is None:
+        kept = {}
+        object.__setattr__(system, "_adaptive_steppers", kept)   # StateSpace is frozen
+    key = (method, getattr(system, "stabilization", None), getattr(system, "alpha", None))
+    if key not in kept:
+        from . import NumericModel
+        rhs = system.c_source if isinstance(system, NumericModel) else _statespace_rhs(system)
+        source = rhs + "\n" + _loop_source(method, system.nq + system.n, "course_rhs")
+        kept[key] = AdaptiveStepper(system, method, source)
+    return kept[key]
