@@ -29,8 +29,6 @@ equations (:mod:`course_lib.eom`).
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import sympy as sp
 from sympy.simplify.fu import TR10i
@@ -184,6 +182,7 @@ class NumericModel:
         self.output_names = list(outputs)
         self._prep, self._unroll, self._outputs_exprs, self._name = prep, unroll, outputs, name
         self._parts, self._ns = {}, python_namespace()
+        import time     # (here: the import lines of this module are another change's)
         self.timings = {}
         start = time.perf_counter()
         xdot, solve = self._rhs_parts = prep.rhs_parts()
