@@ -200,3 +200,36 @@ def test_registry_record_of_compare():
     again = check.verdict("compare", m * L ** 2 / 3, expected, **rec["options"])
     assert again.status == "pass" and r.score == 2.0
     check.clear()
+
+
+def test_a_checks_time_bound_counts_computing_not_waiting():
+    """A symbolic step's bound is CPU time: a busy machine (the process waiting for a core, as
+    simulated by sleeping) does not turn a confirmed verdict into an unconfirmed one, while a
+    computation past the bound is still cut off; an outer deadline is kept."""
+    import time
+
+    from course_lib.check.compare import BorderlineTimeout, time_limit
+
+    with time_limit(0.2):
+        time.sleep(0.4)                       # waiting: not cut off
+    start = time.process_time()
+    with pytest.raises(BorderlineTimeout):
+        with time_limit(0.2):
+            while time.process_time() - start < 5:
+                pass                          # computing: cut off at 0.2 s of CPU
+    assert time.process_time() - start < 2
+
+    class Outer(Exception):
+        pass
+    start = time.process_time()
+    with pytest.raises(Outer):
+        with time_limit(0.3, exception=Outer):
+            try:                              # a check's own step, bounded at 10 s, gives up
+                with time_limit(10):          # at the outer deadline (as symbolically_zero)
+                    while time.process_time() - start < 5:
+                        pass
+            except BorderlineTimeout:
+                pass
+            while time.process_time() - start < 5:   # and the outer deadline still comes
+                pass
+    assert time.process_time() - start < 2

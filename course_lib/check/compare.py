@@ -77,8 +77,14 @@ def close(expected, e_scale, actual, a_scale, *, rtol=RTOL, atol=ATOL):
 
 @contextmanager
 def time_limit(seconds, exception=None):
-    """Interrupt the block after ``seconds`` with ``exception`` (default
-    :class:`BorderlineTimeout`; main thread, POSIX).
+    """Interrupt the block after ``seconds`` of this process's CPU time with ``exception``
+    (default :class:`BorderlineTimeout`; main thread, POSIX).
+
+    CPU time, not the wall clock (``ITIMER_PROF``): a bound decides whether a symbolic step may
+    confirm a verdict, so on the wall clock a busy machine -- a class graded in parallel, CI
+    beside other jobs -- would turn a confirmed answer into an unconfirmed one and the grade
+    would differ from what the notebook showed. Time the process spends waiting does not count;
+    the blocks bounded here compute.
 
     Raises :class:`RuntimeError` on entry where no interval timer can be used (another thread,
     Windows); callers then skip the symbolic step. A timer already running (an outer deadline,
@@ -93,19 +99,19 @@ def time_limit(seconds, exception=None):
 
     def handler(signum, frame):
         raise exc_type()
-    start = time.monotonic()
-    old_handler = signal.signal(signal.SIGALRM, handler)
-    old_delay, _ = signal.setitimer(signal.ITIMER_REAL, seconds)
+    start = time.process_time()
+    old_handler = signal.signal(signal.SIGPROF, handler)
+    old_delay, _ = signal.setitimer(signal.ITIMER_PROF, seconds)
     if old_delay and old_delay < seconds:  # an outer deadline (the grader's) comes first
-        signal.setitimer(signal.ITIMER_REAL, old_delay)
+        signal.setitimer(signal.ITIMER_PROF, old_delay)
     try:
         yield
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, old_handler)
+        signal.setitimer(signal.ITIMER_PROF, 0)
+        signal.signal(signal.SIGPROF, old_handler)
         if old_delay:  # someone else's timer was running: give it back what is left
-            left = old_delay - (time.monotonic() - start)
-            signal.setitimer(signal.ITIMER_REAL, max(left, 1e-3))
+            left = old_delay - (time.process_time() - start)
+            signal.setitimer(signal.ITIMER_PROF, max(left, 1e-3))
 
 
 def plain_by_name(expr, alias=None):

@@ -207,7 +207,8 @@ def judge(question, exported, execution=None, *, timeout: float = VERDICT_TIMEOU
                 result = check.verdict(question.kind, answer, question.model, **meta,
                                        passed=passed, **options)
     except _Timeout:
-        return done("error", f"the grader could not decide this answer within {timeout:g} s; "
+        return done("error", f"the grader could not decide this answer within {timeout:g} s "
+                             "of computing; "
                              "your instructor will look at it.")
     except Exception as exc:  # noqa: BLE001 - a grader bug must not cost a grade silently
         import traceback
