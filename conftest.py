@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent
 # test files (fnmatch patterns) that start kernels: every grading test does, unless listed pure
 KERNEL_FILES = {"test_grading*.py"}
 PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py", "test_grading_as_seen_rules.py",
-              "test_grading_report.py"}
+              "test_grading_report.py", "test_grading_manual.py"}
 BROWSER_FILES = {"test_browser.py", "test_browser_report.py"}
 SLOW_FILES = {"test_benchmarks.py"}
 # single tests (file::function, fnmatch; parameters ignored) that take over ~1.5 s each: the full

@@ -21,7 +21,8 @@ and the checks that students must not see with ``### BEGIN HIDDEN TESTS`` /
   declares that it has hidden checks (:data:`HIDDEN_DECLARATION`, after
   ``import course_lib as cl``), so every check result tells the student that only the visible
   checks ran;
-* outputs, execution counts and every cell metadata but the tags are cleared; the notebook
+* outputs, execution counts and every cell metadata but the tags and the marker of a manually
+  graded cell (``manual``, :mod:`course_lib.grading.manual`) are cleared; the notebook
   metadata is reduced to the kernel spec, so the file does not depend on where the solution
   was last executed;
 * the result is serialised deterministically (:func:`notebook_text`: sorted keys, one-space
@@ -308,7 +309,10 @@ def make_exercise(solution, *, name: str = "notebook"):
         if had_hidden and not source.strip():
             continue
         tags = list(cell.get("metadata", {}).get("tags", []))
-        new = {"cell_type": cell.cell_type, "metadata": {"tags": tags} if tags else {},
+        meta = {"tags": tags} if tags else {}
+        if "manual" in cell.get("metadata", {}):    # a rubric item (grading.manual.KEY)
+            meta["manual"] = copy.deepcopy(cell.metadata["manual"])
+        new = {"cell_type": cell.cell_type, "metadata": meta,
                "source": source, "id": cell.get("id") or _cell_id(name, index)}
         if cell.cell_type == "code":
             new.update(outputs=[], execution_count=None)

@@ -100,6 +100,7 @@ class Assignment:
     questions: tuple
     cell_ids: tuple = ()
     provided: tuple = ()  # what the exercise hands out (notebooks.provided_statements)
+    manual: tuple = ()    # the rubric items an instructor scores by hand (.manual.ManualItem)
 
     @property
     def max_points(self) -> float:
@@ -115,15 +116,18 @@ class Assignment:
         return {"format": FORMAT, "name": self.name, "source": self.source,
                 "sha256": self.sha256, "cell_ids": list(self.cell_ids),
                 "provided": list(self.provided),
+                "manual": [asdict(m) for m in self.manual],
                 "questions": [asdict(q) for q in self.questions]}
 
     @classmethod
     def from_dict(cls, data: dict) -> "Assignment":
         if data.get("format") != FORMAT:
             raise ValueError("cached assignment of another format")
+        from .manual import ManualItem
         return cls(name=data["name"], source=data["source"], sha256=data["sha256"],
                    cell_ids=tuple(data.get("cell_ids", ())),
                    provided=tuple(data.get("provided", ())),
+                   manual=tuple(ManualItem(**m) for m in data.get("manual", ())),
                    questions=tuple(Question(**q) for q in data["questions"]))
 
 
@@ -304,8 +308,13 @@ def _build(path, digest, factory, limits, self_test):
         raise AssignmentError(f"question(s) {sorted(extra)} were checked by code the grader "
                               "cannot read (a loop or a helper function?); call each check "
                               "directly in a cell, with question=\"...\" as a literal")
+    from .manual import scan_manual
+    try:
+        manual = scan_manual(nb, reserved=[q.id for q in questions])
+    except ValueError as exc:
+        raise AssignmentError(f"{path.name}: {exc}") from None
     assignment = Assignment(name=path.stem, source=str(path), sha256=digest,
-                            questions=tuple(questions), provided=provided,
+                            questions=tuple(questions), provided=provided, manual=manual,
                             cell_ids=tuple(str(c.get("id")) for c in nb.cells if c.get("id")))
     if self_test:
         from .verdict import judge

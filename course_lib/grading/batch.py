@@ -36,6 +36,7 @@ from pathlib import Path
 
 from .assignment import Assignment, load_assignment
 from .kernels import KernelFactory, Limits
+from .manual import carry, template_csv
 from .sandbox import Sandbox, find_sandbox
 from .report import feedback_markdown, gradebook_text, write_atomic, write_json
 from .provenance import POLICIES
@@ -339,6 +340,7 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
             bar = None
 
     def save(record):
+        carry(out, assignment, record)   # the instructor's manual scores survive a regrade
         write_json(out / "records" / f"{names[record['student']]}.json", record)
         write_atomic(out / "feedback" / f"{names[record['student']]}.md",
                      feedback_markdown(assignment, record))
@@ -380,6 +382,8 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
         records = [r for r in (_load_record(out / "records" / f"{names[s.student]}.json")
                                for s in subs) if r is not None]
         write_atomic(out / "gradebook.csv", gradebook_text(assignment, records))
+        if assignment.manual:
+            write_atomic(out / "manual_template.csv", template_csv(assignment, records))
         _class_report(out, records, assignment)
         summary.needs_review = sum(r["status"] == "needs review" for r in records)
     return summary

@@ -5,9 +5,17 @@
     course grade SUBMISSIONS --assignment solutions/02_double_pendulum.ipynb --out grades/02
                  [--workers N] [--regrade] [--cell-timeout S] [--timeout S] [--memory MB]
                  [--dask ADDRESS] [--sandbox auto|bwrap|none] [--unsandboxed-parallel]
-                 [--copied review|zero] [--quiet]
+                 [--copied review|zero] [--manual scores.csv] [--quiet]
     course grade --check-sandbox [--sandbox auto|bwrap|none]
     course grade --report OUT
+    course grade [SUBMISSIONS] --assignment SOLUTION --out OUT --manual scores.csv
+
+``--manual scores.csv`` merges an instructor's scores of the manually graded (rubric) items
+(:mod:`.manual`: columns ``student, item, points, comment``) into OUT's records, feedback and
+gradebook, after grading SUBMISSIONS when they are given; a CSV with a wrong row (unknown student
+or item, points above the item's maximum, a missing column) is refused with every such row named,
+and nothing in OUT changes. Until then the gradebook shows ``manual: pending`` for each item, and
+``OUT/manual_template.csv`` lists the rows to fill in.
 
 Every batch writes ``OUT/report.html``, the class report (:mod:`.classreport`); ``--report OUT``
 builds it again from ``OUT/records`` alone (those of the students ``OUT/gradebook.csv`` lists,
@@ -70,6 +78,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", metavar="OUT", default=None,
                         help="build OUT/report.html (the class report) again from the records "
                              "in OUT/records and grade nothing")
+    parser.add_argument("--manual", metavar="CSV", default=None,
+                        help="merge the instructor's scores of the manually graded (rubric) "
+                             "items from this CSV (columns student, item, points, comment) into "
+                             "OUT's records, feedback and gradebook; needs --assignment and "
+                             "--out; grades SUBMISSIONS first when they are given")
     parser.add_argument("--kernel-mode", choices=("auto", "fork", "spawn"), default=None,
                         help=argparse.SUPPRESS)  # deprecated: kernels are always spawned
     parser.add_argument("--no-isolation", action="store_true",
@@ -114,12 +127,35 @@ def _report(out) -> int:
     return 0
 
 
+def _manual(args) -> int:
+    from pathlib import Path
+
+    from .assignment import AssignmentError, load_assignment
+    from .manual import ManualScoresError, merge_manual
+    if not (args.assignment and args.out):
+        print("course grade --manual: --assignment SOLUTION.ipynb and --out DIR required (the "
+              "solution and the output folder of the graded batch)", file=sys.stderr)
+        return 2
+    try:
+        assignment = load_assignment(args.assignment, cache_dir=Path(args.out) / ".cache")
+        done = merge_manual(args.out, assignment, args.manual)
+    except (AssignmentError, ManualScoresError) as exc:
+        print(f"course grade --manual: {exc}", file=sys.stderr)
+        return 2
+    print(f"{args.manual}: {done['rows']} manual score(s) of {len(done['students'])} "
+          f"student(s) merged into {Path(args.out) / 'gradebook.csv'}")
+    return 0
+
+
 def run(args) -> int:
     """Run ``course grade`` with parsed ``args``; returns the exit status."""
     if args.check_sandbox:
         return _check(args)
     if args.report:
         return _report(args.report)
+    manual = getattr(args, "manual", None)
+    if manual and not args.submissions:
+        return _manual(args)
     from .assignment import AssignmentError
     from .batch import grade_batch
     from .kernels import Limits
@@ -152,7 +188,7 @@ def run(args) -> int:
         print(f"course grade: {exc}", file=sys.stderr)
         return 2
     print(summary.text())
-    return 0
+    return _manual(args) if manual else 0
 
 
 def main(argv=None) -> int:  # pragma: no cover - ``python -m course_lib.grading.cli``

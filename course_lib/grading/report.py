@@ -27,7 +27,11 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["write_atomic", "write_json", "gradebook_text", "feedback_markdown", "fmt"]
+__all__ = ["write_atomic", "write_json", "gradebook_text", "feedback_markdown", "fmt",
+           "manual_score", "PENDING"]
+
+#: What the gradebook shows for a manually graded item not scored yet (:mod:`.manual`).
+PENDING = "manual: pending"
 
 _MARK = {"pass": "✓", "fail": "✗", "unanswered": "…", "invalid": "!", "missing": "?",
          "not-run": "–", "error": "⚠"}
@@ -78,22 +82,62 @@ def fmt(x) -> str:
     return f"{x:g}"
 
 
-def gradebook_text(assignment, records) -> str:
-    """The gradebook CSV: student_id, one column per question, total, max_points, status, reason.
+def manual_score(record) -> float:
+    """The points an instructor gave a record by hand (pending and stale items count 0)."""
+    return sum(float(m["score"]) for m in record.get("manual", ())
+               if m.get("status") == "graded")
 
-    Rows sorted by student id; only deterministic fields (no timings), so a batch that was
-    interrupted and resumed writes the same file as one that was not.
+
+def _manual_cell(item) -> str:
+    return fmt(item["score"]) if item and item.get("status") == "graded" else PENDING
+
+
+def gradebook_text(assignment, records) -> str:
+    """The gradebook CSV: student_id, one column per question, one per manually graded item
+    (``manual: pending`` until merged, :mod:`.manual`), total, max_points, status, reason.
+
+    ``total`` is the autograded score plus the merged manual points; ``max_points`` counts the
+    manual items too. Rows sorted by student id; only deterministic fields (no timings), so a
+    batch that was interrupted and resumed writes the same file as one that was not.
     """
     qids = [q.id for q in assignment.questions]
+    mids = [m.id for m in getattr(assignment, "manual", ()) or ()]
+    extra = sum(m.points for m in getattr(assignment, "manual", ()) or ())
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["student_id", *qids, "total", "max_points", "status", "reason"])
+    w.writerow(["student_id", *qids, *mids, "total", "max_points", "status", "reason"])
     for rec in sorted(records, key=lambda r: r["student"]):
         scores = {q["id"]: q["score"] for q in rec.get("questions", [])}
+        manual = {m["id"]: m for m in rec.get("manual", ())}
         reason = "; ".join(p["code"] for p in rec.get("reasons", []))
-        w.writerow([rec["student"], *(fmt(scores.get(q, 0)) for q in qids), fmt(rec["score"]),
-                    fmt(rec["max_score"]), rec["status"], reason])
+        w.writerow([rec["student"], *(fmt(scores.get(q, 0)) for q in qids),
+                    *(_manual_cell(manual.get(m)) for m in mids),
+                    fmt(rec["score"] + manual_score(rec)), fmt(rec["max_score"] + extra),
+                    rec["status"], reason])
     return buf.getvalue()
+
+
+def _manual_lines(assignment, rec) -> list:
+    items = list(getattr(assignment, "manual", ()) or ())
+    if not items:
+        return []
+    got = {m["id"]: m for m in rec.get("manual", ())}
+    lines = ["", "## Graded by your instructor", "",
+             "| item | points | result |", "|---|---|---|"]
+    notes = []
+    for item in items:
+        m = got.get(item.id) or {}
+        if m.get("status") == "graded":
+            result = f"{fmt(m['score'])} / {fmt(item.points)}"
+            if m.get("comment"):
+                notes.append(f"- **{_esc(item.id)}:** {_esc(m['comment'])}")
+        elif m.get("status") == "stale":
+            result = (f"pending (the score {fmt(m['score'])} was given for an earlier version "
+                      "of your notebook)")
+        else:
+            result = "pending"
+        lines.append(f"| {_esc(item.id)} | {fmt(item.points)} | {result} |")
+    return lines + ([""] + notes if notes else [])
 
 
 def _esc(text) -> str:
@@ -104,7 +148,18 @@ def _esc(text) -> str:
 def feedback_markdown(assignment, rec) -> str:
     """The student's feedback report."""
     lines = [f"# Feedback: {_esc(assignment.name)} — {_esc(rec['student'])}", ""]
-    lines.append(f"**Score: {fmt(rec['score'])} / {fmt(rec['max_score'])}**")
+    manual = list(getattr(assignment, "manual", ()) or ())
+    if manual:
+        waiting = sum(m.get("status") != "graded" for m in rec.get("manual", ())) \
+            if rec.get("manual") else len(manual)
+        total = rec["score"] + manual_score(rec)
+        most = rec["max_score"] + sum(m.points for m in manual)
+        lines.append(f"**Score: {fmt(total)} / {fmt(most)}** (checks {fmt(rec['score'])} / "
+                     f"{fmt(rec['max_score'])}; graded by your instructor "
+                     f"{fmt(manual_score(rec))} / {fmt(sum(m.points for m in manual))}"
+                     + (f", {waiting} item(s) pending)" if waiting else ")"))
+    else:
+        lines.append(f"**Score: {fmt(rec['score'])} / {fmt(rec['max_score'])}**")
     lines.append("")
     if rec["status"] == "needs review":
         lines.append("**Status: needs review.** Your notebook could not be graded completely; "
@@ -146,4 +201,5 @@ def feedback_markdown(assignment, rec) -> str:
                  "end": "at the end of your notebook"}.get(q.get("where", ""))
         if where:
             lines += ["", f"_(Your answer was read {where}.)_"]
+    lines += _manual_lines(assignment, rec)
     return "\n".join(lines) + "\n"
