@@ -59,7 +59,7 @@ from .diagnose import describe_match, join, number_match
 from .evaluate import Program
 from .normalize import AnswerError, check_names, to_table
 from .questions import forbidden_names, judge_entries, read_answer
-from .reference import Reference, model_key
+from .reference import Reference, model_key, reference
 from .result import make_result
 
 __all__ = ["ClosedLoopReference", "closed_reference", "closure_env", "loop_kinds",
@@ -526,8 +526,25 @@ def _spans_on_the_loop(prog, ref, opts):
 
 
 # --- mass matrices on the loop --------------------------------------------------------------------
+def _open_tree(model) -> bool:
+    """Whether ``model`` is a constrained model other than a single closed loop (a parallel
+    platform, ...): its open tree's mass matrix is judged at every sampled configuration."""
+    if "closed_loop" in (getattr(model, "topology", ()) or ()):
+        return False
+    try:
+        return model.eom.augmented is not None
+    except (AttributeError, ValueError, NotImplementedError):
+        return False
+
+
 def _entries_on_loop(form):
     def judge(kind, answer, ref, opts, meta):
+        if form == "augmented" and _open_tree(ref.model):
+            # The tree's M(q) is defined whether or not the loops close, so the generic sampler
+            # of every coordinate by its kind serves (no loop-closing sample points needed).
+            view = _augmented_model(ref.model)
+            return judge_entries(replace(kind, name="mass_matrix"), answer, reference(view),
+                                 opts, meta)
         _require_loop(ref, answer)
         return judge_entries(replace(kind, name="mass_matrix"), answer,
                              closed_reference(ref.model, form), opts, meta)
@@ -1010,6 +1027,11 @@ DOCS["augmented_mass_matrix"] = """Check the 3 x 3 mass matrix of the multiplier
     The loop is cut at the pin B, so the matrix is that of the open tree of crank, coupler and
     rocker in the three absolute angles (rows and columns in the order of ``model.q``). Judged
     at configurations that close the loop. Options as for :func:`mass_matrix`.
+
+    Any other model with constraints (a parallel platform: the legs cut at the platform joints)
+    is judged the same way on its open tree, the matrix in all its coordinates in the order of
+    ``model.q``; the tree's matrix holds whether or not the loops close, so it is judged at
+    configurations sampled by the coordinates' kinds.
 
     Examples
     --------
