@@ -68,7 +68,7 @@ def by_id(record):
 SKIP = {"01_single_pendulum": "s01-09c", "02_double_pendulum": "s02-06f",
         "03_four_bar": "s03-29", "04_parallel_platforms": "s04-23",
         "05_furuta_pendulum": "s05-15", "06_furuta_control": "s06-23",
-        "07_vehicle_dae": "s07-42"}
+        "07_vehicle_dae": "s07-42", "08_final_project": "s08-03"}
 
 
 def _answer_cell(nb, q):

@@ -189,10 +189,17 @@ def test_unknown_names_and_missing_folders_are_clear_errors(tmp_path):
 
 
 # --- the course's notebooks ----------------------------------------------------------------
+#: Stages that are projects: a solution and an exercise, no tutorial.
+PROJECTS = {"08_final_project"}
+
+
 def test_every_stage_has_a_tutorial_a_solution_and_an_exercise():
     stems = {f: {p.stem for p in (ROOT / f).glob("*.ipynb")} for f in FOLDERS}
     assert stems["solutions"] == stems["exercises"], "run `course exercises`"
-    assert stems["solutions"] <= stems["tutorials"]
+    # the final project (stage 08) has no tutorial on purpose: the student models a mechanism
+    # no tutorial works (docs/DESIGN.md, the curriculum)
+    assert stems["solutions"] - PROJECTS <= stems["tutorials"]
+    assert PROJECTS <= stems["solutions"] and not PROJECTS & stems["tutorials"]
     for stem in set().union(*stems.values()):
         assert re.fullmatch(r"\d\d_[a-z0-9_]+", stem), f"{stem}: name notebooks NN_topic.ipynb"
 
