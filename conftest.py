@@ -58,6 +58,7 @@ SLOW_TESTS = (
     "test_stage06_claims.py::test_the_gain_grid_as_stated",
     "test_control.py::test_the_batch_grid_equals_solve_ivp_pair_by_pair",
     "test_open_tree_mass_matrix.py::test_*",          # forming the 3-RPR's equations: ~10 s
+    "test_stage08_claims.py::test_the_tracking_errors_as_stated",
     "test_stage03_claims.py::test_the_computed_torque_reproduces_the_crank_motion",
     "test_stage03_claims.py::test_drift_and_its_cure",
     "test_stage03_claims.py::test_each_route_to_the_torque_*",
