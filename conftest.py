@@ -43,7 +43,7 @@ ROOT = Path(__file__).resolve().parent
 # test files (fnmatch patterns) that start kernels: every grading test does, unless listed pure
 KERNEL_FILES = {"test_grading*.py"}
 PURE_FILES = {"test_grading_wire.py", "test_grading_provenance.py", "test_grading_as_seen_rules.py",
-              "test_grading_report.py"}
+              "test_grading_report.py", "test_grading_manual.py"}
 BROWSER_FILES = {"test_browser.py", "test_browser_report.py"}
 SLOW_FILES = {"test_benchmarks.py"}
 # single tests (file::function, fnmatch; parameters ignored) that take over ~1.5 s each: the full
@@ -57,6 +57,8 @@ SLOW_TESTS = (
     "test_stage06_claims.py::test_swing_up_stalls_near_the_stated_angle_*",
     "test_stage06_claims.py::test_the_gain_grid_as_stated",
     "test_control.py::test_the_batch_grid_equals_solve_ivp_pair_by_pair",
+    "test_open_tree_mass_matrix.py::test_*",          # forming the 3-RPR's equations: ~10 s
+    "test_stage08_claims.py::test_the_tracking_errors_as_stated",
     "test_stage03_claims.py::test_the_computed_torque_reproduces_the_crank_motion",
     "test_stage03_claims.py::test_pinocchio_and_our_four_bar_agree_over_the_free_swing",
     "test_four_bar.py::test_constrained_accelerations_agree_with_pinocchio",
