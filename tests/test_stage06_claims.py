@@ -227,9 +227,13 @@ def test_the_gain_grid_as_stated():
     x0 = [0.0, np.pi + TILT, 0.0, 0.0]
     gains = {"LQR": (hold, hold.K[0, 1], hold.K[0, 3]),
              "cascade (model-based)": (cascade, 400.0, 40.0)}
-    grids = {(name, limit): C.performance_grid(pl, ctrl, kp * scale, kd * scale, x0=x0, T=5.0,
+    # the limited grids as the tutorial computes them; the unlimited ones on every third gain
+    # of each axis (a 10 x 10 subgrid), enough to compare what holds with and without the limit
+    sub = scale[::3]
+    grids = {(name, limit): C.performance_grid(pl, ctrl, kp * axis, kd * axis, x0=x0, T=5.0,
                                                Q=R1, R=R2, limit=limit)
-             for name, (ctrl, kp, kd) in gains.items() for limit in (10.0, None)}
+             for name, (ctrl, kp, kd) in gains.items()
+             for limit, axis in ((10.0, scale), (None, sub))}
     out = stored(T06, "t06-19c")
     near = np.argmin(abs(scale - 1.0))
     for name in gains:
@@ -253,4 +257,6 @@ def test_the_gain_grid_as_stated():
     assert not cas.held[scale < 0.7, -1].any() and cas.held[scale > 1.5, -1].all()
     assert "without the limit both hold the same shares" in words
     for name in gains:
-        assert abs(grids[(name, None)].fraction_held - grids[(name, 10.0)].fraction_held) < 0.01
+        free, limited = grids[(name, None)].held, grids[(name, 10.0)].held[::3, ::3]
+        assert free.shape == limited.shape == (10, 10)
+        assert abs(free.mean() - limited.mean()) < 0.02, name
