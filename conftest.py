@@ -64,6 +64,7 @@ SLOW_TESTS = (
     "test_stage04_claims.py::test_the_free_response_stops_at_the_singularity_it_says",
     "test_platform_dynamics.py::test_free_response_stops_with_a_message_*",
     "test_stage04_checks.py::test_reduced_mass_matrix_gives_the_kinetic_energy_of_every_body",
+    "test_stage04_checks.py::test_free_response_time_is_stable_over_solver_settings_*",
     "test_stage05_claims.py::test_the_arm_convention_and_the_back_emf",
     "test_stage07_claims.py::test_long_compiled_runs_agree_after_1000_s",
     "test_stage_claims.py::test_the_shortest_period_is_at_a_equal_sqrt_i_over_m",

@@ -603,8 +603,8 @@ def singular_rotation(geometry, start=(0.0, 0.0, 0.0), *, mode=(1, 1, 1)) -> flo
     Examples
     --------
     >>> from course_lib.models import parallel as pm
-    >>> round(singular_rotation(pm.geometry(pm.three_rrr())), 3)
-    -0.505
+    >>> round(singular_rotation(pm.geometry(pm.three_rrr()), mode=(1, -1, 1)), 3)
+    0.298
     """
     g = geometry
     start = _vector3(start, "start")

@@ -56,7 +56,8 @@ FLOORS = (
                 "course_lib.kinematics", "course_lib.four_bar_dynamics",
                 "course_lib.platform_dynamics",
                 "course_lib.check.closed_loop", "course_lib.check.platform",
-                "course_lib.check.platform_dynamics", "course_lib.check.vehicle",
+                "course_lib.check.platform_dynamics", "course_lib.check.platform_poses",
+                "course_lib.check.vehicle",
                 "course_lib.viz.platform",
                 "course_lib.independent")),     # the Furuta pendulum in Pinocchio (furuta step)
     # what lists every family: the families' list (the catalogue and the mistakes' table, filled

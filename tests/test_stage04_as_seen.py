@@ -32,6 +32,8 @@ MODEL = cl.models.three_rrr()
 PRR = cl.models.three_prr()
 POSE = [0.02, 0.01, 0.2]
 PHI_S = -0.50536051
+Q_LOCKED = [-0.932, 0.8296, -2.8781]       # question 6's motors
+T_CLOSE = 0.10843715                       # question 8 (tests/test_stage04_checks.py measures it)
 
 
 @dataclass
@@ -180,6 +182,40 @@ def corpus():
         Case("phi_s degrees", "singular_angle", float(np.degrees(PHI_S)), "fail", "degrees"),
         Case("phi_s direction", "singular_angle", -PHI_S, "fail", "direction"),
         Case("phi_s end of the plan", "singular_angle", -0.65, "fail", None, "not where"),
+    ]
+    g = cl.models.parallel.geometry(MODEL)
+    fk = cl.kinematics.parallel.forward_kinematics(g, Q_LOCKED)
+    cw, ccw = fk.poses[np.argmin(fk.poses[:, 2])], fk.poses[np.argmax(fk.poses[:, 2])]
+    jF = {"q": Q_LOCKED, "mode": [1, 1, 1], "turned": "clockwise"}
+    u2 = -g.base[1] / np.linalg.norm(g.base[1])
+    stretched2 = np.array([*(g.base[1] + 0.4 * u2 - g.platform[1]), 0.0])
+    stretched1 = np.array([*(g.base[0] + 0.4 * np.array([0.0, -1.0]) - g.platform[0]), 0.0])
+    jS = {"leg": 2, "how": "stretched"}
+    jT = {"name": "free_response_time", "amplitude": 0.4, "parameters": {"Ip": 0.0015},
+          "rtol": 1e-3}
+    cases += [
+        Case("FK clockwise mode", "assembly_mode", cw.tolist(), "pass", options=jF),
+        Case("FK rounded to 4 decimals", "assembly_mode", np.round(cw, 4), "pass", options=jF),
+        Case("FK the other assembly mode", "assembly_mode", ccw.tolist(), "fail",
+             "other_assembly_mode", "another assembly mode", options=jF),
+        Case("FK phi in degrees", "assembly_mode", [cw[0], cw[1], float(np.degrees(cw[2]))],
+             "fail", "degrees", options=jF),
+        Case("FK pose off by 3 mm", "assembly_mode", (cw + [0.003, 0, 0]).tolist(), "fail", None,
+             "misses its platform joint", options=jF),
+        Case("serial leg 2 stretched", "serial_singularity", stretched2.tolist(), "pass",
+             options=jS),
+        Case("serial 1 mm short", "serial_singularity", (stretched2 - [*(1e-3 * u2), 0]).tolist(),
+             "fail", None, "1 mm short of stretched", options=jS),
+        Case("serial leg 1 for leg 2", "serial_singularity", stretched1.tolist(), "fail",
+             "other_leg", options=jS),
+        Case("t_close right", "quantity", T_CLOSE, "pass", options=jT),
+        Case("t_close 4 figures", "quantity", round(T_CLOSE, 4), "pass", options=jT),
+        Case("t_close the tutorial's print", "quantity", 0.6393, "fail", "tutorial_printed",
+             "tutorial's parameters", options=jT),
+        Case("t_close catalogue Ip", "quantity", 0.1012, "fail", "parameter_default[Ip]",
+             "the model's default", options=jT),
+        Case("t_close the tutorial's torque", "quantity", 0.1891, "fail", "tutorial_torque",
+             options=jT),
     ]
     cases += [
         Case("3-PRR slider far", "leg_inverse_kinematics", slider_travel(), "pass", model=PRR),

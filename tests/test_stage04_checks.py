@@ -14,6 +14,7 @@ import course_lib as cl
 from course_lib.check import verdict
 from course_lib.check.platform_dynamics import mass_matrix_reference
 from course_lib.check.reference import reference
+from course_lib.kinematics import parallel as pk
 from course_lib.models import parallel
 from course_lib.models.mutations import PROVIDERS, _provider_of
 from course_lib.models.mutations.parallel_platform import platform_mutations
@@ -395,3 +396,130 @@ def test_the_solution_checks_b_with_the_pair_so_that_factors_are_compared():
                        "04_parallel_platforms.ipynb", as_version=4)
     sites = {s["id"]: s for s in scan_checks(nb)}
     assert sites["B"]["answer"] == "(A, B)" and sites["A"]["answer"] == "A"
+
+
+# --- questions 6-8 (issue 20 item 1, issue 19 item 4): assembly mode, serial singularity, free
+# response; each answer derived here independently of the check's code -------------------------
+pd = cl.platform_dynamics
+Q_LOCKED = [-0.932, 0.8296, -2.8781]
+
+
+def _fk_by_hand(g, q):
+    """Every pose at ``q`` by a scan in phi and a solve of the two legs' circles (no library FK):
+    for each phi, B_1 and B_2 on their circles about the elbows fix the centre; leg 3's miss is
+    zero at an assembly mode."""
+    from scipy import optimize
+    pk_ = pk
+    C, r = pk_.leg_points(g, [0, 0, 0], np.asarray(q))["C"], g.distal
+
+    def centre(phi):
+        R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+        b = g.platform @ R.T
+        sols = []
+        for guess in ([0.05, 0.0], [-0.05, 0.0], [0.0, 0.05], [0.0, -0.05]):
+            f = lambda p: [np.hypot(*(p + b[k] - C[k])) - r[k] for k in (0, 1)]  # noqa: E731
+            s = optimize.fsolve(f, guess, full_output=True)
+            if s[2] == 1:
+                sols.append((s[0], np.hypot(*(s[0] + b[2] - C[2])) - r[2]))
+        return sols
+    found = []
+    for angle in np.linspace(-np.pi, np.pi, 721):
+        for p, miss in centre(angle):
+            if abs(miss) < 2e-3:
+                found.append([*p, angle])
+    return np.array(found)
+
+
+def test_assembly_mode_passes_the_clockwise_mode_and_names_the_other():
+    model = cl.models.three_rrr()
+    g = cl.models.parallel.geometry(model)
+    fk = pk.forward_kinematics(g, Q_LOCKED)
+    by_hand = _fk_by_hand(g, Q_LOCKED)
+    cw = fk.poses[np.argmin(fk.poses[:, 2])]
+    assert np.min(np.abs(by_hand[:, 2] - cw[2])) < 0.02     # the scan finds it too
+    opts = dict(q=Q_LOCKED, mode=[1, 1, 1], turned="clockwise")
+    assert cl.check.assembly_mode(np.round(cw, 4), model, **opts).status == "pass"
+    other = cl.check.assembly_mode(fk.poses[np.argmax(fk.poses[:, 2])], model, **opts)
+    assert other.status == "fail" and other.details["matched"] == "other_assembly_mode"
+    assert "counter-clockwise" in other.diagnosis
+    deg = cl.check.assembly_mode([cw[0], cw[1], np.degrees(cw[2])], model, **opts)
+    assert deg.details["matched"] == "degrees"
+    off = cl.check.assembly_mode(cw + [0.003, 0, 0], model, **opts)
+    assert off.status == "fail" and "mm" in off.message and off.diagnosis is None
+
+
+@pytest.mark.parametrize("answer, words", [
+    ("pose", "is text"), ([0.1, 0.2], "three numbers"), ([[0.0, 0.0, 0.0]] * 2, "three numbers")])
+def test_assembly_mode_refuses_bad_answers(answer, words):
+    r = cl.check.assembly_mode(answer, cl.models.three_rrr(), q=Q_LOCKED, mode=[1, 1, 1],
+                               turned="clockwise")
+    assert r.status == "invalid" and words in r.message, r.message
+
+
+def test_assembly_mode_refuses_an_ambiguous_question():
+    r = cl.check.assembly_mode([0, 0, 0], cl.models.three_rrr(), q=Q_LOCKED, mode=[1, 1, 1])
+    assert r.status == "invalid" and "names 2 of the 2 assembly modes" in r.message
+    r = cl.check.assembly_mode([0, 0, 0], cl.models.three_rrr(), q=Q_LOCKED, turned="sideways")
+    assert r.status == "invalid" and "turned must be" in r.message
+
+
+def _stretched(g, leg, phi=0.0):
+    i = leg - 1
+    u = -g.base[i] / np.linalg.norm(g.base[i])
+    R = np.array([[np.cos(phi), -np.sin(phi)], [np.sin(phi), np.cos(phi)]])
+    return np.array([*(g.base[i] + (g.proximal[i] + g.distal[i]) * u - R @ g.platform[i]), phi])
+
+
+def test_serial_singularity_passes_a_stretched_leg_and_says_how_far_a_near_one_is():
+    model = cl.models.three_rrr()
+    g = cl.models.parallel.geometry(model)
+    pose = _stretched(g, 2, phi=0.1)
+    s = pk.singularity(g, pose)
+    assert s.kind in ("serial", "combined") and 1 in s.serial_legs     # det B = 0 there (0-based)
+    assert cl.check.serial_singularity(pose, model, leg=2).status == "pass"
+    u = -g.base[1] / np.linalg.norm(g.base[1])
+    near = cl.check.serial_singularity(pose - [*(5e-4 * u), 0.0], model, leg=2)
+    assert near.status == "fail" and "0.5 mm short of stretched" in near.message
+    assert "elbow is still bent by" in near.message
+    beyond = cl.check.serial_singularity(pose + [*(5e-4 * u), 0.0], model, leg=2)
+    assert "beyond its reach" in beyond.message
+    wrong_leg = cl.check.serial_singularity(_stretched(g, 1), model, leg=2)
+    assert wrong_leg.details["matched"] == "other_leg"
+    deg = cl.check.serial_singularity([*pose[:2], np.degrees(0.1)], model, leg=2)
+    assert deg.details["matched"] == "degrees"
+
+
+def test_serial_singularity_refuses_bad_questions_and_other_platforms():
+    model = cl.models.three_rrr()
+    assert "legs are 1, 2, 3" in cl.check.serial_singularity([0, 0, 0], model, leg=4).message
+    assert "stretched" in cl.check.serial_singularity([0, 0, 0], model, how="bent").message
+    r = cl.check.serial_singularity([0, 0, 0], cl.models.three_prr())
+    assert r.status == "invalid" and "3-RRR" in r.message
+
+
+def test_free_response_time_is_stable_over_solver_settings_and_far_from_the_wrong_runs():
+    """The tolerance of question t_close (rtol 1e-3) against the simulation's own accuracy: the
+    stopping time over rtol 1e-6..1e-10 and max_step 1e-3..2e-4 spreads by far less, and every
+    diagnosed wrong run lies far outside."""
+    from course_lib.check.platform_dynamics import free_response_time
+    model = cl.models.three_rrr()
+    dyn = pd.dynamics(model)
+    p = dyn.params(Ip=0.0015)
+    times = [dyn.free_response([0.4] * 3, 5.0, p=p, rtol=rt, atol=rt * 1e-2, max_step=ms).t_stop
+             for rt, ms in ((1e-6, 1e-3), (1e-8, 1e-3), (1e-10, 1e-3), (1e-8, 2e-4))]
+    assert np.ptp(times) < 1e-6 * np.mean(times)
+    ref = free_response_time(model, {**model.defaults(), "Ip": 0.0015}, amplitude=0.4)
+    assert ref == pytest.approx(np.mean(times), rel=1e-6)
+    wrong = [free_response_time(model, model.defaults(), amplitude=0.4),
+             free_response_time(model, model.defaults(), amplitude=-0.5),
+             free_response_time(model, {**model.defaults(), "Ip": 0.0015}, amplitude=-0.5)]
+    assert min(abs(w - ref) / ref for w in wrong) > 0.03
+    free = dyn.free_response([0.4] * 3, 5.0, p=p, rtol=1e-8, atol=1e-10, max_step=1e-3)
+    assert free.stopped == "parallel"
+
+
+def test_free_response_time_refuses_other_models_and_a_missing_torque():
+    r = cl.check.quantity(0.1, cl.models.three_prr(), name="free_response_time", amplitude=0.4)
+    assert r.status == "invalid" and "3-RRR" in r.message
+    r = cl.check.quantity(0.1, cl.models.three_rrr(), name="free_response_time")
+    assert r.status == "invalid" and "amplitude" in r.message

@@ -56,16 +56,36 @@ def concurrency_gap(g, pose):
     return abs(d[2, 0] * e[1] - d[2, 1] * e[0])
 
 
-@pytest.mark.parametrize("path, cell_id", [(TUTORIAL, "t04-19"), (SOLUTION, "s04-26")])
-def test_the_rotation_meets_concurrent_distal_lines_where_the_text_says(rrr, path, cell_id):
-    sentence = text(path, cell_id)
-    (phi_s,) = numbers(r"\\varphi \\approx (-?\d\.\d+)\$? rad", sentence, f"{path} {cell_id}")
+TURNING = (1, -1, 1)      # the tutorial's rotation (t04-14, t04-19): not the exercise's mode
+
+
+def concurrency_gap_in(g, pose, mode):
+    """concurrency_gap in working mode ``mode``."""
+    pts = pk.leg_points(g, pose, pk.inverse_kinematics(g, pose, mode=mode))
+    C, B = pts["C"], pts["B"]
+    d = (B - C) / np.linalg.norm(B - C, axis=1)[:, None]
+    s = np.linalg.solve(np.column_stack([d[0], -d[1]]), C[1] - C[0])
+    e = C[0] + s[0] * d[0] - C[2]
+    return abs(d[2, 0] * e[1] - d[2, 1] * e[0])
+
+
+def test_the_rotation_meets_concurrent_distal_lines_where_the_text_says(rrr):
+    sentence = text(TUTORIAL, "t04-19")
+    (phi_s,) = numbers(r"\\varphi \\approx (-?\d\.\d+)\$? rad", sentence, "t04-19")
+    assert "working mode $(+1, -1, +1)$" in sentence
     g = cl.models.parallel.geometry(rrr)
-    assert concurrency_gap(g, [0.0, 0.0, phi_s]) < 2e-3 * g.length      # to the digits given
-    exact = pd.singular_rotation(g)
+    assert concurrency_gap_in(g, [0.0, 0.0, phi_s], TURNING) < 2e-3 * g.length
+    exact = pd.singular_rotation(g, mode=TURNING)
     assert abs(exact - phi_s) < 5e-4
-    assert concurrency_gap(g, [0.0, 0.0, exact]) < 1e-9
-    assert concurrency_gap(g, [0.0, 0.0, exact + 0.05]) > 1e-4           # not everywhere
+    assert concurrency_gap_in(g, [0.0, 0.0, exact], TURNING) < 1e-9
+    assert concurrency_gap_in(g, [0.0, 0.0, exact + 0.05], TURNING) > 1e-4   # not everywhere
+    # the exercise's angle (mode (+1, +1, +1)) is neither stated nor near (issue 19 item 4)
+    theirs = pd.singular_rotation(g)
+    assert abs(abs(theirs) - abs(phi_s)) > 0.1
+    for path, cell_id in ((TUTORIAL, "t04-14"), (TUTORIAL, "t04-17"), (TUTORIAL, "t04-19"),
+                          (SOLUTION, "s04-26")):
+        said = text(path, cell_id)
+        assert f"{theirs:.3f}" not in said and f"{theirs:.2f}" not in said, (cell_id, said)
 
 
 def test_every_pose_of_the_planned_rotation_is_reachable(rrr):
@@ -83,17 +103,17 @@ def test_torques_grow_like_one_over_det_a_and_change_sign(rrr, dyn):
     (end,) = numbers(r"from \$0\$ to \$(-?\d\.\d+)\$ rad", sentence, "t04-19")
     g = cl.models.parallel.geometry(rrr)
     plan = pd.Segment([0.0, 0.0, 0.0], [0.0, 0.0, end], 1.0)
-    phi_s = pd.singular_rotation(g)
+    phi_s = pd.singular_rotation(g, mode=TURNING)
     # the instant of the crossing, on the quintic rest-to-rest profile
     s = np.linspace(0, 1, 200001)
     frac = phi_s / end
     t_s = float(np.interp(frac, s**3 * (10 - 15 * s + 6 * s * s), s))
     gaps = np.array([1e-2, 1e-3, 1e-4])
-    before = pd.inverse_dynamics(dyn, plan, t_s - gaps)
-    after = pd.inverse_dynamics(dyn, plan, t_s + gaps)
+    before = pd.inverse_dynamics(dyn, plan, t_s - gaps, mode=TURNING)
+    after = pd.inverse_dynamics(dyn, plan, t_s + gaps, mode=TURNING)
     for side in (before, after):
         tau = np.abs(side.r).max(1)
-        det = np.abs([pk.singularity(g, x[6:9]).det_A for x in side.x])
+        det = np.abs([pk.singularity(g, x[6:9], mode=TURNING).det_A for x in side.x])
         assert tau[2] > 50 * tau[0]                          # grows without limit ...
         product = tau * det
         assert product.max() < 3 * product.min()            # ... like 1 / |det A|
@@ -104,13 +124,15 @@ def test_the_widget_says_parallel_at_the_singular_angle_and_regular_before(rrr):
     sentence = text(TUTORIAL, "t04-17")
     (pct,) = numbers(r"within (\d+) %", sentence, "t04-17")
     (phi,) = numbers(r"towards \$(-?\d\.\d+)\$ rad", sentence, "t04-17")
-    ex = cl.viz.platform.PoseExplorer(rrr)
+    assert "working mode $(+1, -1, +1)$" in sentence
+    ex = cl.viz.platform.PoseExplorer(rrr, mode=TURNING)
     assert ex.singularity.tolerance == pytest.approx(pct / 100)
-    ex.controls["phi"].value = round(pd.singular_rotation(cl.models.parallel.geometry(rrr)), 3)
+    ex.controls["phi"].value = round(pd.singular_rotation(cl.models.parallel.geometry(rrr),
+                                                          mode=TURNING), 3)
     assert ex.singularity.kind == "parallel"
     assert ex.message.startswith("parallel singularity")   # issue 20: it once read "regular"
     assert abs(ex.controls["phi"].value - phi) < 0.01
-    ex.controls["phi"].value = phi + 0.2
+    ex.controls["phi"].value = phi - 0.2
     assert ex.singularity.kind == "none" and ex.message.startswith("regular")
 
 

@@ -515,6 +515,14 @@ KINDS.update({
     "singular_angle": Kind(
         "singular_angle", "singular angle", _platform_dyn.judge_singular_angle,
         options=_platform.OPTIONS["singular_angle"], doc=_platform_dyn.DOCS["singular_angle"]),
+    "assembly_mode": Kind(
+        "assembly_mode", "assembly mode", _platform_dyn.judge_assembly_mode,
+        options=_platform_dyn.POSE_OPTIONS["assembly_mode"],
+        doc=_platform_dyn.POSE_DOCS["assembly_mode"]),
+    "serial_singularity": Kind(
+        "serial_singularity", "serial singularity", _platform_dyn.judge_serial_singularity,
+        options=_platform_dyn.POSE_OPTIONS["serial_singularity"],
+        doc=_platform_dyn.POSE_DOCS["serial_singularity"]),
 })
 # end parallel platforms (stage 04)
 KINDS["lqr_gain"] = _control.entry(Kind)  # the LQR gain (stage 06): course_lib/check/control.py

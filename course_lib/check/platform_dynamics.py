@@ -1,6 +1,12 @@
 """Checks of the parallel platforms' dynamics questions (stage 04): the mass matrix reduced to
-the platform pose (or to the actuated joints), and the angle at which a rotation of the platform
-meets a parallel singularity (where the actuator torques blow up).
+the platform pose (or to the actuated joints), the angle at which a rotation of the platform
+meets a parallel singularity (where the actuator torques blow up), and the time at which the
+platform under constant torques closes on a singularity (:data:`QUANTITIES`, entries of the
+``quantity`` check, added to :data:`course_lib.check.analysis.QUANTITIES` by the platforms'
+registration in :mod:`course_lib.families.unmoved`).
+
+The judges of a reported pose (an assembly mode, a serial singularity) are in
+:mod:`.platform_poses`, re-exported here for the table of kinds.
 
 The kinematics questions, the sample configurations and the answer readers are in
 :mod:`.platform`; this module adds the two judges that need the model's equations (the
@@ -13,12 +19,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..models.mutations.parallel_platform import kinematic_mistakes, platform_mutations
+from .analysis import Quantity
 from .evaluate import Program
 from .normalize import AnswerError, to_table
 from .platform import Case, _begin, _choice, _joint_names, _kin, _platform_model, _program, _run
+from .platform_poses import DOCS as POSE_DOCS, OPTIONS as POSE_OPTIONS, judge_assembly_mode, \
+    judge_serial_singularity
 from .result import make_result
 
-__all__ = ["judge_mass_matrix", "judge_singular_angle", "mass_matrix_reference", "DOCS"]
+__all__ = ["judge_mass_matrix", "judge_singular_angle", "mass_matrix_reference", "DOCS",
+           "judge_assembly_mode", "judge_serial_singularity", "POSE_DOCS", "POSE_OPTIONS",
+           "free_response_time", "TUTORIAL_RUN", "QUANTITIES"]
 
 DOCS = {}
 
@@ -244,8 +255,87 @@ DOCS["singular_angle"] = """Check the platform angle [rad] at which turning the 
     Examples
     --------
     >>> import course_lib as cl
-    >>> singular_angle(-0.5054, cl.models.three_rrr()).status
+    >>> model = cl.models.three_rrr()
+    >>> singular_angle(0.2985, model, mode=[1, -1, 1]).status
     'pass'
-    >>> singular_angle(-28.96, cl.models.three_rrr()).diagnosis
+    >>> singular_angle(17.1, model, mode=[1, -1, 1]).diagnosis
     'Your value is the right angle in degrees; give it in radians (the unit of phi).'
     """
+
+
+# --- the free response under constant torques (a quantity) -----------------------------------
+#: The run the tutorial shows (t04-25): the catalogue's parameters, -0.5 N m at each active joint.
+TUTORIAL_RUN = {"torque": -0.5, "t_end": 5.0}
+#: The reference run's solver settings. ``max_step`` (1 ms) matters more than the tolerances:
+#: the singularity measures are watched only at the solver's steps, and a dip below ``near``
+#: shorter than a step is missed (the catalogue's run at -0.5 N m stops at 0.64 s with
+#: rtol=1e-8 and no max_step, at 0.18 s with max_step=1e-3). For the exercise's run the stopping
+#: time agrees to 1e-9 relative over rtol 1e-6..1e-10 and max_step 1e-3..2e-4
+#: (tests/test_stage04_checks.py measures it), so a question's ``rtol=1e-3`` admits the four
+#: digits ``free_response`` prints and nothing of another run.
+_RUN = {"rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3}
+#: The settings of the tutorial's printed run (t04-25).
+_TUTORIAL_SETTINGS = {"rtol": 1e-8, "atol": 1e-10}
+_RUNS: dict = {}
+
+
+def free_response_time(model, params, *, amplitude, settings=None):
+    """When the platform, at rest at pose 0 in working mode (+1, +1, +1) with the constant torque
+    ``amplitude`` [N m] at each active joint, closes on a singularity (s): ``t_stop`` of
+    :meth:`course_lib.platform_dynamics.PlatformDynamics.free_response` (its default ``near``
+    of 0.01), within ``TUTORIAL_RUN["t_end"]`` s, with the solver ``settings`` (``_RUN``)."""
+    from .. import platform_dynamics
+    if getattr(model, "builder", None) is None or model.builder.__name__ != "three_rrr":
+        raise AnswerError("invalid", f"the free-response time is defined here for the 3-RRR "
+                                     f"(cl.models.three_rrr()), not for "
+                                     f"{getattr(model, 'name', model)!r}: a problem in the "
+                                     "question itself.")
+    if amplitude is None:
+        raise AnswerError("invalid", "the free response needs the torque: amplitude=... (N m at "
+                                     "each active joint); a problem in the question itself.")
+    settings = settings or _RUN
+    key = (tuple(sorted((k, float(v)) for k, v in params.items())), float(amplitude),
+           tuple(sorted(settings.items())))
+    if key not in _RUNS:
+        dyn = platform_dynamics.dynamics(model)
+        free = dyn.free_response([float(amplitude)] * 3, TUTORIAL_RUN["t_end"],
+                                 p=dyn.params(dict(params)), **settings)
+        _RUNS[key] = free.t_stop
+    if _RUNS[key] is None:
+        raise AnswerError("invalid", f"with these parameters and {amplitude:g} N m the platform "
+                                     f"meets no singularity within {TUTORIAL_RUN['t_end']:g} s: "
+                                     "a problem in the question itself.")
+    return float(_RUNS[key])
+
+
+def _tutorial_time(model, params, *, amplitude=None):
+    return free_response_time(model, model.defaults(), amplitude=TUTORIAL_RUN["torque"])
+
+
+def _tutorial_printed(model, params, *, amplitude=None):
+    return free_response_time(model, model.defaults(), amplitude=TUTORIAL_RUN["torque"],
+                              settings=_TUTORIAL_SETTINGS)
+
+
+def _tutorial_torque(model, params, *, amplitude=None):
+    return free_response_time(model, params, amplitude=TUTORIAL_RUN["torque"])
+
+
+QUANTITIES = {
+    "free_response_time": Quantity(
+        "free_response_time", "time to the singularity", "s", free_response_time,
+        amplitude="required", mutations=False,
+        related=(
+            ("tutorial_run", "Your value is the time of the tutorial's run, computed with the "
+             "tutorial's parameters (the catalogue's defaults) and -0.5 N m, not the "
+             "exercise's: run dyn.free_response with the exercise's torque and "
+             "p=dyn.params(...) of its parameter values.", _tutorial_time),
+            ("tutorial_printed", "Your value is the time the tutorial prints, of its own run "
+             "with the tutorial's parameters (the catalogue's defaults) and -0.5 N m, not the "
+             "exercise's: run dyn.free_response with the exercise's torque, "
+             "p=dyn.params(...) of its parameter values and the solver settings it gives.",
+             _tutorial_printed),
+            ("tutorial_torque", "Your value is the time with the tutorial's torque, -0.5 N m at "
+             "each active joint, on the exercise's parameters: put in the exercise's torque.",
+             _tutorial_torque))),
+}

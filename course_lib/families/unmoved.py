@@ -77,6 +77,10 @@ def _platforms() -> None:
     register_provider("parallel_platform", about="a platform carried by several legs",
                       families=parallel_platform.FAMILIES)
     contribute("parallel_platform", parallel_platform.platform_mutations)
+    # in the function: the check engine is loaded by now (course_lib.families.families)
+    from ..check import platform_dynamics as checks
+    from ..check.analysis import QUANTITIES
+    QUANTITIES.update(checks.QUANTITIES)      # stage 04's free-response time
 
 
 #: the stand-ins, each with the NAME and register() a family's folder has
