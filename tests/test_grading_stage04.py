@@ -22,7 +22,8 @@ def test_the_solution_scores_full_marks(graded):
     assert rec["status"] == "graded", rec["reasons"]
     assert rec["score"] == assignment.max_points
     assert {q.id for q in assignment.questions} >= {"closure", "ik", "A", "B", "Mx",
-                                                     "phi_singular"}
+                                                     "phi_singular", "assembly_mode", "serial",
+                                                     "t_close"}
     assert any(q.hidden for q in assignment.questions)
 
 
