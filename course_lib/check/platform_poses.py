@@ -79,8 +79,9 @@ def _pose(answer):
     return np.array(values)
 
 
-def _question_error(what, err):
-    return AnswerError("invalid", f"the question's {what} ({err}); this is a problem in the "
+def _question_error(what, err=""):
+    why = f" ({err})" if str(err) else ""
+    return AnswerError("invalid", f"the question's {what}{why}; this is a problem in the "
                                   "question itself.")
 
 
@@ -117,7 +118,7 @@ def _asked_mode(g, opts):
     turned = opts.get("turned")
     if turned not in _TURNED:
         raise _question_error(f'turned must be None, "counter-clockwise" or "clockwise", not '
-                              f"{turned!r}", "") from None
+                              f"{turned!r}") from None
     try:
         q = np.asarray(opts["q"], dtype=float).reshape(3)
         mode = tuple(int(m) for m in opts["mode"])
@@ -128,7 +129,7 @@ def _asked_mode(g, opts):
             and (not turned or np.sign(fk.poses[k][2]) == _TURNED[turned])]
     if len(hits) != 1:
         raise _question_error(f"{_words(mode, turned)} names {len(hits)} of the {fk.count} "
-                              "assembly modes of these joints, not one", "") from None
+                              "assembly modes of these joints, not one") from None
     return fk, q, _words(mode, turned), hits[0]
 
 
@@ -206,13 +207,13 @@ def judge_serial_singularity(kind, answer, ref, opts, meta):
                                      "This is a problem in the question itself.")
     how = opts["how"]
     if how not in _HOW:
-        raise _question_error(f'how must be "stretched" or "folded", not {how!r}', "") from None
+        raise _question_error(f'how must be "stretched" or "folded", not {how!r}') from None
     try:
         leg = int(opts["leg"])
     except (TypeError, ValueError) as err:
         raise _question_error("leg is not a leg number", err) from None
     if leg not in (1, 2, 3):
-        raise _question_error(f"leg is {leg}; the legs are 1, 2, 3", "") from None
+        raise _question_error(f"leg is {leg}; the legs are 1, 2, 3") from None
     tol = float(opts["tol"])
     i = leg - 1
     d, stretched, folded = _reach(g, pose)
@@ -291,10 +292,10 @@ DOCS["assembly_mode"] = """Check the pose of one assembly mode of a platform's f
     >>> model = cl.models.three_rrr()
     >>> g = cl.models.parallel.geometry(model)
     >>> q = pk.inverse_kinematics(g, [0.0, 0.03, 0.1], mode=(1, 1, 1)).tolist()
-    >>> r = assembly_mode([0.0, 0.03, 0.1], model, q=q, mode=[1, 1, 1])
-    >>> r.status
+    >>> asked = dict(q=q, mode=[1, 1, 1], turned="counter-clockwise")   # two share the modes
+    >>> assembly_mode([0.0, 0.03, 0.1], model, **asked).status
     'pass'
-    >>> assembly_mode([0.0, 0.03, 5.73], model, q=q, mode=[1, 1, 1]).details["matched"]
+    >>> assembly_mode([0.0, 0.03, 5.73], model, **asked).details["matched"]
     'degrees'
     """
 
