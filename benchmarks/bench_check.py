@@ -28,12 +28,16 @@ slower than the baseline below (the previous implementation, same machine, same 
 
 ``ratio`` compares the warm medians; ``ratio of min`` the fastest of the repeats (the cost
 without the scheduler's interruptions, which dominate medians of 1-ms calls on a loaded
-machine). The baseline column is :data:`BASELINE_WARM_MS` unless ``--baseline DIR`` names a checkout of
-the previous implementation (``git archive d5a80d6 course_lib | tar -x -C DIR``), which is then
-measured in the same run, on the same machine, side by side.
+machine). The baseline is course_lib at a git revision (``--baseline REV``, default
+:data:`DEFAULT_BASELINE`, the previous landing), extracted into a temporary folder and measured
+in the same run, model by model right beside ours, so both see the same machine load; its cold
+first check (``base cold``) is measured the same way. ``--baseline none`` leaves it out.
 
-Run: ``python benchmarks/bench_check.py [repeats] [cold_runs] [--baseline DIR]``, or
-``--smoke`` (one repeat, one cold run, the double pendulum only).
+``cold`` includes ``of which load``: loading the check engine, which ``import course_lib``
+leaves to the first check (``course_lib._LAZY``).
+
+Run: ``python benchmarks/bench_check.py [--repeats N] [--cold-runs N] [--baseline REV]``, or
+``--smoke`` (one repeat, one cold run, the double pendulum only, no baseline); ``--help``.
 """
 from __future__ import annotations
 
@@ -46,17 +50,12 @@ import time
 import sympy as sp
 
 import course_lib as cl
-from course_lib import check
 
-#: Warm medians [ms] of the previous implementation (commit d5a80d6, this benchmark's answers),
-#: the baseline the ratios are taken against.
-BASELINE_WARM_MS = {
-    ("double pendulum", "right"): 0.5, ("double pendulum", "diagnosed"): 1.6,
-    ("double pendulum", "unexplained"): 4.9, ("Furuta pendulum", "right"): 0.6,
-    ("Furuta pendulum", "diagnosed"): 1.4, ("Furuta pendulum", "unexplained"): 5.4,
-    ("4-link chain", "right"): 2.5, ("4-link chain", "diagnosed"): 4.6,
-    ("4-link chain", "unexplained"): 13.4,
-}
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+from _timing import checkout  # noqa: E402
+
+#: the previous landing (the merge-base of this work with main), the default ``--baseline``
+DEFAULT_BASELINE = "de159af"
 
 MODELS = {
     "double pendulum": ("cl.double_pendulum()", "I2"),
@@ -81,6 +80,7 @@ def _answers(model, inertia_name):
 
 
 def _one(M, f, model):
+    from course_lib import check   # loaded by the first check (course_lib._LAZY)
     start = time.perf_counter()
     r1 = check.mass_matrix(M, model)
     r2 = check.forcing(f, model)
@@ -88,37 +88,41 @@ def _one(M, f, model):
 
 
 _CHILD = """
-import json, sys
+import json, sys, time
 import sympy as sp
 import course_lib as cl
 import course_lib.models.furuta
 sys.path.insert(0, {here!r})
-from bench_check import _one
 M, f = (sp.sympify(x) for x in json.loads(sys.stdin.read()))
 model = {build}          # built, equations not formed: as after a kernel restart
-import time
+start = time.perf_counter()
+import course_lib.check  # the check engine, loaded by the first check
+load = time.perf_counter() - start
+from bench_check import _one
 start = time.perf_counter()
 _ = model.eom            # Kane's method (course_lib.eom), which the first check triggers
 eom = time.perf_counter() - start
 seconds, r1, r2 = _one(M, f, model)
-print(json.dumps({{"eom": eom, "check": seconds, "status": r1.status + "/" + r2.status}}))
+print(json.dumps({{"load": load, "eom": eom, "check": seconds,
+                  "status": r1.status + "/" + r2.status}}))
 """
 
 
-def cold(name, answer, runs):
-    """Median (EOM, check) seconds of the first check in fresh processes (model built)."""
+def cold(name, answer, runs, directory=None):
+    """Median (load, EOM, check) seconds of the first check in fresh processes (model built),
+    of the working tree's course_lib or of the checkout in ``directory``."""
+    import os
     build, _ = MODELS[name]
     here = str(__import__("pathlib").Path(__file__).resolve().parent)
     code = _CHILD.format(here=here, build=build)
     text = json.dumps([sp.srepr(answer[0]), sp.srepr(answer[1])])
-    eoms, checks = [], []
+    env = dict(os.environ, PYTHONPATH=str(directory)) if directory else None
+    got = []
     for _ in range(runs):
         out = subprocess.run([sys.executable, "-c", code], input=text, capture_output=True,
-                             text=True, check=True)
-        got = json.loads(out.stdout.strip().splitlines()[-1])
-        eoms.append(got["eom"])
-        checks.append(got["check"])
-    return statistics.median(eoms), statistics.median(checks)
+                             text=True, check=True, env=env, cwd=directory)
+        got.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return tuple(statistics.median(g[k] for g in got) for k in ("load", "eom", "check"))
 
 
 _WARM_CHILD = """
@@ -133,9 +137,10 @@ for name, (build, inertia) in MODELS.items():
         continue
     model = eval(build, {{"cl": cl}})
     for label, (M, f) in _answers(model, inertia).items():
-        _one(M, f, model)
+        _, r1, r2 = _one(M, f, model)
         times = [_one(M, f, model)[0] for _ in range({repeats})]
-        out[name + "|" + label] = [statistics.median(times) * 1e3, min(times) * 1e3]
+        out[name + "|" + label] = [statistics.median(times) * 1e3, min(times) * 1e3,
+                                   [r1.status, r2.status]]
 print(json.dumps(out))
 """
 
@@ -149,20 +154,42 @@ def baseline_warm(directory, repeats, name):
     code = _WARM_CHILD.format(here=here, repeats=repeats, only=name)
     out = subprocess.run([sys.executable, "-c", code],
                          capture_output=True, text=True, check=True, env=env, cwd=directory)
-    return {tuple(k.split("|")): tuple(v) for k, v in
+    return {tuple(k.split("|")): (v[0], v[1], tuple(v[2])) for k, v in
             json.loads(out.stdout.strip().splitlines()[-1]).items()}
 
 
-def main(repeats=15, cold_runs=3, baseline=None, models=None):
+def main(argv=None) -> int:
+    import argparse
+    import tempfile
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=15, help="warm checks per answer")
+    parser.add_argument("--cold-runs", type=int, default=3, help="fresh processes per answer")
+    parser.add_argument("--baseline", metavar="REV", default=DEFAULT_BASELINE,
+                        help=f"git revision measured side by side (default {DEFAULT_BASELINE}, "
+                             "the previous landing); 'none' to leave it out")
+    parser.add_argument("--smoke", action="store_true",
+                        help="one repeat, one cold run, the double pendulum, no baseline")
+    args = parser.parse_args(argv)
+    if args.repeats < 1 or args.cold_runs < 1:
+        parser.error("--repeats and --cold-runs need at least 1")
+    if args.smoke:
+        args.repeats, args.cold_runs, args.baseline = 1, 1, "none"
+    models = ("double pendulum",) if args.smoke else None
+    with tempfile.TemporaryDirectory() as tmp:
+        base = None if args.baseline == "none" else checkout(args.baseline, tmp)
+        return _table(args.repeats, args.cold_runs, base, models)
+
+
+def _table(repeats, cold_runs, baseline, models):
+    import os
     import course_lib.models.furuta  # noqa: F401 - cl.models.furuta in MODELS
     from course_lib.check.reference import clear_cache
-    base_warm = dict(BASELINE_WARM_MS)
-    rows = []
+    load_before = os.getloadavg()[0]
+    rows, disagree = [], []
     for name, (build, inertia) in MODELS.items():
         if models is not None and name not in models:
             continue
-        if baseline is not None:
-            base_warm.update(baseline_warm(baseline, repeats, name))
+        base_warm = baseline_warm(baseline, repeats, name) if baseline else {}
         model = eval(build, {"cl": cl})  # noqa: S307 - the table above
         _ = model.eom  # the derivation is not part of "first" and "warm"
         for label, (M, f) in _answers(model, inertia).items():
@@ -171,34 +198,34 @@ def main(repeats=15, cold_runs=3, baseline=None, models=None):
             times = [_one(M, f, model)[0] for _ in range(repeats)]
             found = ", ".join(filter(None, [r1.details.get("matched"), r2.details.get("matched")]))
             warm, fastest = statistics.median(times) * 1e3, min(times) * 1e3
-            base = base_warm.get((name, label))
-            base, base_min = base if isinstance(base, tuple) else (base, None)
-            eom, cold_check = cold(name, (M, f), cold_runs)
+            base, base_min, _ = base_warm.get((name, label), (None, None, None))
+            load, eom, cold_check = cold(name, (M, f), cold_runs)
+            base_cold = sum(cold(name, (M, f), cold_runs, baseline)) if baseline else None
+            if (name, label) in base_warm and base_warm[(name, label)][2] != (r1.status, r2.status):
+                disagree.append(f"{name}, {label}: ours {r1.status}/{r2.status}, baseline "
+                                f"{'/'.join(base_warm[(name, label)][2])}")
             rows.append((name, label, f"{r1.status}/{r2.status}", found or "-",
-                         f"{(eom + cold_check) * 1e3:.0f}", f"{eom * 1e3:.0f}",
-                         f"{cold_check * 1e3:.0f}", f"{first * 1e3:.1f}",
+                         f"{(load + eom + cold_check) * 1e3:.0f}", f"{load * 1e3:.0f}",
+                         f"{eom * 1e3:.0f}", f"{cold_check * 1e3:.0f}",
+                         f"{base_cold * 1e3:.0f}" if base_cold else "-", f"{first * 1e3:.1f}",
                          f"{warm:.1f}", f"{base:.1f}" if base else "-",
                          f"{warm / base:.2f}" if base else "-",
                          f"{fastest / base_min:.2f}" if base_min else "-"))
-    head = ("model", "answer", "M/forcing", "diagnosis", "cold [ms]", "of which EOM",
-            "cold check", "first [ms]", "warm [ms]", "baseline warm", "ratio",
+    head = ("model", "answer", "M/forcing", "diagnosis", "cold [ms]", "of which load",
+            "EOM", "cold check", "base cold", "first [ms]", "warm [ms]", "base warm", "ratio",
             "ratio of min")
     widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
     line = "  ".join(f"{{:<{w}}}" if i < 4 else f"{{:>{w}}}" for i, w in enumerate(widths))
+    print(f"baseline: {baseline or 'none'}; load average {load_before:.1f} before, "
+          f"{os.getloadavg()[0]:.1f} after")
     print(line.format(*head))
     print(line.format(*["-" * w for w in widths]))
     for r in rows:
         print(line.format(*r))
+    for message in disagree:
+        print("VERDICTS DIFFER:", message)
+    return 1 if disagree else 0
 
 
 if __name__ == "__main__":
-    argv = sys.argv[1:]
-    if "--smoke" in argv:      # every code path once, on the smallest model (tests/test_benchmarks.py)
-        main(1, 1, models=("double pendulum",))
-        sys.exit(0)
-    base_dir = None
-    if "--baseline" in argv:
-        i = argv.index("--baseline")
-        base_dir = argv[i + 1]
-        del argv[i:i + 2]
-    main(*[int(a) for a in argv[:2]], baseline=base_dir)
+    sys.exit(main())

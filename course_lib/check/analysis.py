@@ -384,3 +384,10 @@ def _safe(f, model, params, amplitude):
     except (AnswerError, ArithmeticError, ValueError):
         return None
     return None if value is None or not np.isfinite(value) or value <= 0 else float(value)
+
+
+# the families' quantities (e.g. the vehicle's), registered at import and added now that the
+# table is loaded (docs/LAYOUT.md, "The register() protocol")
+from ..models.catalogue import ready as _ready  # noqa: E402 - after QUANTITIES is complete
+
+_ready("quantities", QUANTITIES)

@@ -36,7 +36,7 @@ from .derived import (constraint_jacobian_at, constraint_jacobian_values,
 from .dynamics import equations as judge_equations, linearization as judge_linearization
 from .normalize import AnswerError, is_unanswered
 from .questions import judge_entries
-from .reference import reference
+from .reference import model_reference, reference
 from .diagnose import vouched
 from .registry import VOUCHED_FOR, passed_quantities, record
 from .result import LABELS, make_result
@@ -93,6 +93,10 @@ class Kind:
         ``available(ref) -> bool``: whether the model defines the quantity at all.
     needs_model : bool
         False for ``compare`` (its spec is the expected answer).
+    model_only : bool
+        True when the judge reads only ``ref.model`` and ``ref.memo`` (the platforms'
+        kinematics): it gets a :func:`~.reference.model_reference`, and the model's equations of
+        motion are not formed for it.
     doc : str
         The docstring of the public check function.
     """
@@ -115,6 +119,7 @@ class Kind:
     needs_eom: bool = True
     available: Callable | None = None
     needs_model: bool = True
+    model_only: bool = False
     doc: str = ""
 
     def defaults(self) -> dict:
@@ -500,21 +505,24 @@ from . import platform_dynamics as _platform_dyn  # noqa: E402
 KINDS.update({
     "leg_inverse_kinematics": Kind(
         "leg_inverse_kinematics", "inverse kinematics", _platform.judge_leg_ik,
-        options=_platform.OPTIONS["leg_inverse_kinematics"],
+        options=_platform.OPTIONS["leg_inverse_kinematics"], model_only=True,
         doc=_platform.DOCS["leg_inverse_kinematics"]),
     "platform_jacobian": Kind(
         "platform_jacobian", "Jacobian", _platform.judge_jacobian, prefix="J",
-        options=_platform.OPTIONS["platform_jacobian"], doc=_platform.DOCS["platform_jacobian"]),
+        options=_platform.OPTIONS["platform_jacobian"], model_only=True,
+        doc=_platform.DOCS["platform_jacobian"]),
     "platform_mass_matrix": Kind(
         "platform_mass_matrix", "reduced mass matrix", _platform_dyn.judge_mass_matrix,
         prefix="M", options=_platform.OPTIONS["platform_mass_matrix"],
         doc=_platform_dyn.DOCS["platform_mass_matrix"]),
     "leg_closure": Kind(
         "leg_closure", "loop closure", _platform.judge_leg_closure,
-        options=_platform.OPTIONS["leg_closure"], doc=_platform.DOCS["leg_closure"]),
+        options=_platform.OPTIONS["leg_closure"], model_only=True,
+        doc=_platform.DOCS["leg_closure"]),
     "singular_angle": Kind(
         "singular_angle", "singular angle", _platform_dyn.judge_singular_angle,
-        options=_platform.OPTIONS["singular_angle"], doc=_platform_dyn.DOCS["singular_angle"]),
+        options=_platform.OPTIONS["singular_angle"], model_only=True,
+        doc=_platform_dyn.DOCS["singular_angle"]),
 })
 # end parallel platforms (stage 04)
 KINDS["lqr_gain"] = _control.entry(Kind)  # the LQR gain (stage 06): course_lib/check/control.py
@@ -667,7 +675,8 @@ def verdict(kind, answer, spec, *, diagnose=True, passed=None, **options):
         kinds = [k for k in vouched_kinds(passed, model) if k != kind] \
             if diagnose and kind in VOUCHED_FOR else ()
         with vouched(kinds):
-            return entry.judge(entry, answer, reference(model), opts, meta)
+            ref = model_reference(model) if entry.model_only else reference(model)
+            return entry.judge(entry, answer, ref, opts, meta)
     except AnswerError as err:
         return make_result(err.status, err.message, meta)
     except Exception as err:  # noqa: BLE001 - a check never raises into a notebook

@@ -28,7 +28,7 @@ from .evaluate import Program, split, stack
 from .normalize import AnswerError
 from .sampling import SAMPLES, sample
 
-__all__ = ["Reference", "reference", "model_key", "clear_cache"]
+__all__ = ["Reference", "ModelReference", "reference", "model_reference", "model_key", "clear_cache"]
 
 _H = 1e-20  # complex step
 _F_VARIANTS = (("keep", "keep"), ("keep", "zero"), ("neg", "zero"), ("zero", "zero"))
@@ -194,9 +194,56 @@ def reference(model) -> "Reference":
     return ref
 
 
+class ModelReference:
+    """What the kinds that read only the model get (``Kind.model_only``): the model and a memo.
+
+    The platforms' kinematic checks (inverse kinematics, Jacobians, loop closure, the singular
+    angle) compute their references from the model's geometry; a full :class:`Reference` would
+    form the platform's equations of motion first (seconds, for nothing they use).
+    """
+
+    def __init__(self, model):
+        self.model = model
+        self._memo = {}
+
+    def memo(self, key, compute):
+        """A value computed once per model: ``compute()`` on the first call with ``key``."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
+
+_MODEL_ONLY: dict = {}
+
+
+def model_reference(model):
+    """The :class:`Reference` of ``model`` if one is cached, else its cached
+    :class:`ModelReference`: never forms the model's equations of motion.
+
+    Examples
+    --------
+    >>> import course_lib as cl
+    >>> m = cl.three_rrr()
+    >>> ref = model_reference(m)
+    >>> ref.model is m, m._eom is None       # the platform's equations not formed
+    (True, True)
+    """
+    key = model_key(model)
+    full = _BY_KEY.get(key)
+    if full is not None and full.model is model:
+        return full
+    ref = _MODEL_ONLY.get(key)
+    if ref is None or ref.model is not model and model_key(ref.model) != key:
+        while len(_MODEL_ONLY) >= _CACHE_SIZE:
+            _MODEL_ONLY.pop(next(iter(_MODEL_ONLY)))
+        ref = _MODEL_ONLY[key] = ModelReference(model)
+    return ref
+
+
 def clear_cache():
     """Forget every cached reference (the next check of each model starts cold)."""
     _BY_KEY.clear()
+    _MODEL_ONLY.clear()
 
 
 class Pieces:

@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 __all__ = ["Entry", "CATALOGUE", "HELPERS", "TAGS", "add", "add_helper", "builder", "builders",
-           "ids", "public", "publish"]
+           "ids", "public", "publish", "extend", "ready"]
 
 TAGS = ("planar", "spatial", "chain", "closed-loop", "parallel", "vehicle", "actuated",
         "friction", "conservative")
@@ -101,6 +101,36 @@ def add_helper(function: Callable, *, family: str) -> None:
     """Make ``function`` public under its own name beside the builders (idempotent)."""
     _claim(function.__name__, function, family)
     HELPERS[function.__name__] = (function, family)
+
+
+#: a family's additions to a table of a higher floor not loaded yet: table -> {family: fill}
+_WAITING: dict = {}
+#: the tables of higher floors loaded so far: name -> the table
+_READY: dict = {}
+
+
+def extend(table: str, fill: Callable[[dict], None], *, family: str) -> None:
+    """Have ``fill(target)`` add ``family``'s entries to the table called ``table``.
+
+    For tables that stand on a higher floor than the families' ``register()`` may load at
+    import (the check engine's ``"quantities"``, :data:`course_lib.check.analysis.QUANTITIES`,
+    loads with the first check): ``fill`` runs now if the table is loaded, else when its module
+    calls :func:`ready`. Idempotent per (table, family), as ``register()`` must be.
+    """
+    if not callable(fill):
+        raise TypeError(f"extend({table!r}, ...): fill must be a function of the table, "
+                        f"got {type(fill).__name__} (registering the {family} family).")
+    if table in _READY:
+        fill(_READY[table])
+    else:
+        _WAITING.setdefault(table, {})[family] = fill
+
+
+def ready(table: str, target: dict) -> None:
+    """The module holding ``table`` has loaded it (``target``): run the waiting fills, in order."""
+    _READY[table] = target
+    for fill in _WAITING.pop(table, {}).values():
+        fill(target)
 
 
 def _claim(name, function, family):

@@ -41,7 +41,6 @@ import numpy as np
 import sympy as sp
 from sympy.physics import mechanics as me
 
-from ..kinematics import parallel as _kin
 from .base import Coordinate, Link, Model, Parameter, newtonian_system
 
 __all__ = ["three_rrr", "three_prr", "three_rpr", "geometry", "state", "leg_speeds"]
@@ -77,8 +76,16 @@ def _rotating(name, frame_parent, angle, rate):
     return F
 
 
+def _kinematics():
+    """:mod:`course_lib.kinematics.parallel`, imported with the first platform built or solved
+    rather than with the catalogue (``import course_lib`` registers the platforms' builders)."""
+    from ..kinematics import parallel
+    return parallel
+
+
 def _platform_model(architecture, *, gravity):
-    kind = {"3-RRR": _kin.ThreeRRR, "3-PRR": _kin.ThreePRR, "3-RPR": _kin.ThreeRPR}[architecture]
+    kin = _kinematics()
+    kind = {"3-RRR": kin.ThreeRRR, "3-PRR": kin.ThreePRR, "3-RPR": kin.ThreeRPR}[architecture]
     geom = kind.symmetric()
     system, ground = newtonian_system()
     N, O = ground.frame, ground.masscenter
@@ -352,7 +359,8 @@ def geometry(model, p=None):
     >>> g.architecture, g.proximal.tolist()
     ('3-RRR', [0.25, 0.25, 0.25])
     """
-    builders = {three_rrr: _kin.ThreeRRR, three_prr: _kin.ThreePRR, three_rpr: _kin.ThreeRPR}
+    kin = _kinematics()
+    builders = {three_rrr: kin.ThreeRRR, three_prr: kin.ThreePRR, three_rpr: kin.ThreeRPR}
     if getattr(model, "builder", None) not in builders:
         raise TypeError(f"geometry() needs a parallel-platform model (three_rrr, three_prr, "
                         f"three_rpr); got {getattr(model, 'name', model)!r}")
@@ -361,9 +369,9 @@ def geometry(model, p=None):
     base = [[v[f"xA{i}"], v[f"yA{i}"]] for i in (1, 2, 3)]
     platform = [[v[f"xb{i}"], v[f"yb{i}"]] for i in (1, 2, 3)]
     kind = builders[model.builder]
-    if kind is _kin.ThreeRRR:
+    if kind is kin.ThreeRRR:
         return kind(base, platform, v["L1"], v["L2"])
-    if kind is _kin.ThreePRR:
+    if kind is kin.ThreePRR:
         return kind(base, platform, [v[f"alpha{i}"] for i in (1, 2, 3)], v["L2"])
     return kind(base, platform)
 
@@ -395,11 +403,12 @@ def state(model, pose, twist=(0.0, 0.0, 0.0), *, mode=(1, 1, 1), p=None) -> np.n
     g = geometry(model, p)
     pose = np.asarray(pose, dtype=float)
     twist = np.asarray(twist, dtype=float)
-    q = _kin.inverse_kinematics(g, pose, mode=mode)
-    pts = _kin.leg_points(g, pose, q)
+    kin = _kinematics()
+    q = kin.inverse_kinematics(g, pose, mode=mode)
+    pts = kin.leg_points(g, pose, q)
     e = pts["B"] - pts["C"]
     psi = np.arctan2(e[:, 1], e[:, 0])
-    qdot = _kin.jacobians(g, pose, q).inverse @ twist
+    qdot = kin.jacobians(g, pose, q).inverse @ twist
     return np.concatenate([q, psi, pose, leg_speeds(g, pose, q, twist, qdot)])
 
 
@@ -414,13 +423,14 @@ def leg_speeds(g, pose, q, twist, qdot) -> np.ndarray:
     --------
     >>> g = geometry(three_rrr())
     >>> pose, twist = np.array([0.01, 0.0, 0.1]), np.array([0.0, 0.02, 0.0])
-    >>> q = _kin.inverse_kinematics(g, pose)
-    >>> u = leg_speeds(g, pose, q, twist, _kin.jacobians(g, pose, q).inverse @ twist)
+    >>> from course_lib.kinematics import parallel as kin
+    >>> q = kin.inverse_kinematics(g, pose)
+    >>> u = leg_speeds(g, pose, q, twist, kin.jacobians(g, pose, q).inverse @ twist)
     >>> bool(np.allclose(u, state(three_rrr(), pose, twist)[9:]))
     True
     """
     pose, twist, qdot = (np.asarray(v, dtype=float) for v in (pose, twist, qdot))
-    pts = _kin.leg_points(g, pose, q)
+    pts = _kinematics().leg_points(g, pose, q)
     e = pts["B"] - pts["C"]
     psi = np.arctan2(e[:, 1], e[:, 0])
     Rb = pts["B"] - pose[:2]

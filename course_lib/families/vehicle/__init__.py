@@ -23,12 +23,23 @@ NAME = "vehicle"
 def register() -> None:
     """Add the vehicle's model, quantities and provider of mistakes to the generic tables."""
     # in the function: see course_lib.families.families (the core is loaded by now)
-    from ...check.analysis import QUANTITIES
-    from ...models.catalogue import add, add_helper
+    from ...models.catalogue import add, add_helper, extend
     from ...models.mutations import register_provider
-    from . import check, mutations
+    from . import mutations
     add("vehicle", vehicle, "planar vehicle actuated friction", family=NAME)
     add_helper(vehicle_dae, family=NAME)
-    QUANTITIES.update(check.QUANTITIES)
+    # the quantities join the check engine's table when it loads (the first check), not here
+    extend("quantities", _add_quantities, family=NAME)
     register_provider("vehicle", about="wheeled vehicles (nonholonomic constraints)",
                       families=mutations.FAMILIES, mistakes=mutations.vehicle_mutations)
+
+
+def _add_quantities(table: dict) -> None:
+    """Add the vehicle's quantities to the check engine's table (:func:`register` defers it).
+
+    Runs as the check engine loads, whichever way it is first imported; it opens the old door
+    ``cl.check.vehicle`` (tutorial 07) at the same moment.
+    """
+    from . import check
+    from ...check import vehicle as _old_door  # noqa: F401 - binds course_lib.check.vehicle
+    table.update(check.QUANTITIES)
