@@ -51,6 +51,8 @@ SLOW_FILES = {"test_benchmarks.py"}
 # `pytest -m "not slow and not kernel and not browser" -n 1 --durations=80`; together they were
 # half of the quick tier's CPU time. tests/test_tiers.py checks each names a test that exists.
 SLOW_TESTS = (
+    "test_lazy_import.py::test_import_leaves_the_lazy_modules_unloaded_until_first_use",
+    "test_lazy_import.py::test_the_check_engine_imported_directly_gets_the_families_additions",
     "test_stage0[3-7]_as_seen.py::test_grade_is_the_verdict_seen",
     "test_stage0[3-7]_as_seen.py::test_corpus_is_large_enough",
     "test_graded_as_seen.py::test_corpus_is_large_enough",

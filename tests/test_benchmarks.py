@@ -46,3 +46,14 @@ def test_benchmark_runs_with_tiny_arguments(script, tmp_path):
                                   f"{done.stderr[-3000:]}")
     lines = [ln for ln in done.stdout.splitlines() if ln.strip()]
     assert len(lines) >= 2, f"benchmarks/{script.name} printed no table:\n{done.stdout}"
+
+
+@pytest.mark.parametrize("script", SCRIPTS, ids=[s.name for s in SCRIPTS])
+def test_benchmark_help_exits_zero(script):
+    # every benchmark says how to run it, without running anything (bench_check.py used to
+    # crash on int('--help'))
+    done = subprocess.run([sys.executable, str(script), "--help"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, (f"benchmarks/{script.name} --help exited "
+                                  f"{done.returncode}:\n{done.stderr[-2000:]}")
+    assert "usage" in done.stdout.lower(), f"benchmarks/{script.name} --help printed no usage"
