@@ -33,3 +33,22 @@ def checkout(rev, into):
     with tarfile.open(fileobj=io.BytesIO(data)) as archive:
         archive.extractall(into, filter="data")
     return Path(into)
+
+
+def print_table(head, rows, left=1):
+    """Print ``rows`` under ``head`` in aligned columns: the first ``left`` to the left."""
+    widths = [max(len(str(r[i])) for r in [*rows, head]) for i in range(len(head))]
+    line = "  ".join(f"{{:<{w}}}" if i < left else f"{{:>{w}}}" for i, w in enumerate(widths))
+    print(line.format(*head))
+    print(line.format(*["-" * w for w in widths]))
+    for r in rows:
+        print(line.format(*r))
+
+
+def report(title, head, rows, failures=(), *, left=1, failure="FAIL"):
+    """Print ``title``, the table and each of ``failures``; the exit status (1 if any)."""
+    print(title)
+    print_table(head, rows, left=left)
+    for message in failures:
+        print(f"{failure}:", message)
+    return 1 if failures else 0

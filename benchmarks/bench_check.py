@@ -52,7 +52,7 @@ import sympy as sp
 import course_lib as cl
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
-from _timing import checkout  # noqa: E402
+from _timing import checkout, report  # noqa: E402
 
 #: the previous landing (the merge-base of this work with main), the default ``--baseline``
 DEFAULT_BASELINE = "de159af"
@@ -214,17 +214,9 @@ def _table(repeats, cold_runs, baseline, models):
     head = ("model", "answer", "M/forcing", "diagnosis", "cold [ms]", "of which load",
             "EOM", "cold check", "base cold", "first [ms]", "warm [ms]", "base warm", "ratio",
             "ratio of min")
-    widths = [max(len(str(r[i])) for r in rows + [head]) for i in range(len(head))]
-    line = "  ".join(f"{{:<{w}}}" if i < 4 else f"{{:>{w}}}" for i, w in enumerate(widths))
-    print(f"baseline: {baseline or 'none'}; load average {load_before:.1f} before, "
-          f"{os.getloadavg()[0]:.1f} after")
-    print(line.format(*head))
-    print(line.format(*["-" * w for w in widths]))
-    for r in rows:
-        print(line.format(*r))
-    for message in disagree:
-        print("VERDICTS DIFFER:", message)
-    return 1 if disagree else 0
+    return report(f"baseline: {baseline or 'none'}; load average {load_before:.1f} before, "
+                  f"{os.getloadavg()[0]:.1f} after", head, rows, disagree, left=4,
+                  failure="VERDICTS DIFFER")
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import checkout  # noqa: E402
+from _timing import checkout, print_table  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOOR = "import sympy.physics.mechanics, scipy.integrate"
@@ -114,14 +114,9 @@ def main(argv=None) -> int:
                              str(len(got[-1][2]))))
     head = ("bytecode", "import", "median [s]", "margin over floor [s]", "course_lib self [ms]",
             "modules")
-    widths = [max(len(r[i]) for r in rows + [head]) for i in range(len(head))]
-    line = "  ".join(f"{{:<{w}}}" if i < 2 else f"{{:>{w}}}" for i, w in enumerate(widths))
     print(f"{runs} interleaved runs per command; load average {os.getloadavg()[0]:.1f} before, "
           "target margin <= 0.2 s")
-    print(line.format(*head))
-    print(line.format(*["-" * w for w in widths]))
-    for r in rows:
-        print(line.format(*r))
+    print_table(head, rows, left=2)
     print(f"load average after: {os.getloadavg()[0]:.1f}")
     for message in bad:
         print("FAIL:", message)
