@@ -79,6 +79,12 @@ def _positive(value, what):
     return float(value)
 
 
+#: The longest solver step of :meth:`PlatformDynamics.free_response` unless one is given (s):
+#: short enough that no dip of a singularity measure below its threshold passes between two
+#: steps (the stopping time of the catalogue's run agrees at 2e-4, 1e-4 and 5e-5 s).
+WATCH_STEP = 2e-4
+
+
 @dataclass(frozen=True)
 class FreeResponse:
     """A motion under given inputs, and where it stopped (:meth:`PlatformDynamics.free_response`).
@@ -168,10 +174,18 @@ class PlatformDynamics:
         vanishes: the platform gains a freedom the actuators cannot hold, and the equations of
         motion have no unique solution there) or a serial one (a leg stretched or folded: the
         edge of the workspace).
+
+        The measures are watched at the solver's steps, so a dip below ``near`` shorter than a
+        step would pass unseen: a leg that comes within a degree of stretched and bends back
+        does so in well under a millisecond. Unless ``max_step`` is given, no step is longer
+        than :data:`WATCH_STEP` (0.2 ms); with no limit, at rtol 1e-8, the catalogue's run at
+        -0.5 N m steps over the serial singularity it meets at 0.18 s and stops at 0.64 s
+        instead, after its legs have passed through stretched poses unseen.
         """
         p = self._p(p)
         g = self.geometry(p)
         near = _positive(near, "near")
+        options.setdefault("max_step", WATCH_STEP)
 
         def measure(which):
             def event(t, x):

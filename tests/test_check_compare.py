@@ -210,8 +210,23 @@ def test_a_checks_time_bound_counts_computing_not_waiting():
 
     from course_lib.check.compare import BorderlineTimeout, time_limit
 
+    import threading
+
     with time_limit(0.2):
         time.sleep(0.4)                       # waiting: not cut off
+    stop = threading.Event()
+
+    def burn():                               # another thread computing meanwhile (the
+        while not stop.is_set():              # grader's threads that drive kernels)
+            pass
+    other = threading.Thread(target=burn)
+    other.start()
+    try:
+        with time_limit(0.2):
+            time.sleep(0.6)                   # its CPU does not count against the bound
+    finally:
+        stop.set()
+        other.join()
     start = time.process_time()
     with pytest.raises(BorderlineTimeout):
         with time_limit(0.2):

@@ -210,7 +210,7 @@ def corpus():
              "other_leg", options=jS),
         Case("t_close right", "quantity", T_CLOSE, "pass", options=jT),
         Case("t_close 4 figures", "quantity", round(T_CLOSE, 4), "pass", options=jT),
-        Case("t_close the tutorial's print", "quantity", 0.6393, "fail", "tutorial_printed",
+        Case("t_close the tutorial's print", "quantity", 0.1824, "fail", "tutorial_run",
              "tutorial's parameters", options=jT),
         Case("t_close catalogue Ip", "quantity", 0.1012, "fail", "parameter_default[Ip]",
              "the model's default", options=jT),

@@ -252,20 +252,32 @@ def test_the_free_response_stops_at_the_singularity_it_says(rrr, dyn):
 
     free = dyn.free_response([-0.5, -0.5, -0.5], 5.0, t_eval=np.linspace(0.0, 5.0, 2001),
                              rtol=1e-8, atol=1e-10)
-    assert free.stopped == "parallel" and str(free) in stored_output(TUTORIAL, "t04-25")
-    (t_said,) = numbers(r"after about ([\d.]+) s, it closes on a parallel singularity",
-                        " ".join(text(TUTORIAL, "t04-27").split()), "t04-27")
+    assert free.stopped == "serial" and str(free) in stored_output(TUTORIAL, "t04-25")
+    words = " ".join(text(TUTORIAL, "t04-27").split())
+    t_said, phi_said, deg_said = numbers(
+        r"after about ([\d.]+) s and ([\d.]+) rad \((\d+)°\) of turn", words, "t04-27")
     assert free.t_stop == pytest.approx(t_said, abs=0.005)
+    # the stop does not depend on the solver's steps: halving the longest step keeps it
+    finer = dyn.free_response([-0.5, -0.5, -0.5], 5.0, rtol=1e-8, atol=1e-10,
+                              max_step=pd.WATCH_STEP / 2)
+    assert finer.stopped == "serial" and finer.t_stop == pytest.approx(free.t_stop, abs=1e-4)
+    assert "never lets the solver step more than 0.2 ms" in words and pd.WATCH_STEP == 2e-4
     g = dyn.geometry()
-    q = free.run.q
+    q, x = free.run.q, free.run.x
     assert np.abs(q[:, 6:8]).max() < 1e-9                 # the centre stays put (symmetry)
-    modes = {pk.working_mode(g, x[6:9], x[0:3]) for x in q[::10]}
-    assert len(modes) > 1                                 # legs pass between working modes
-    stop = free.run.x_events[0][0]
-    assert pk.working_mode(g, stop[6:9], stop[0:3]) != (1, 1, 1)
-    assert abs(stop[8] - pd.singular_rotation(g)) > 0.5   # not mode (+1,+1,+1)'s -0.505 rad
+    assert "stay in their working mode $(+1,+1,+1)$" in words
+    assert {pk.working_mode(g, s[6:9], s[0:3]) for s in q} == {(1, 1, 1)}
+    stop = free.run.x_events[1][0]
+    assert stop[8] == pytest.approx(phi_said, abs=0.005)
+    assert np.degrees(stop[8]) == pytest.approx(deg_said, abs=0.5)
+    assert np.all(np.diff(q[:, 8]) >= 0)                  # turns one way,
+    rate = x[:, 9 + 8]                                    # "first faster, then ... more slowly"
+    peak = int(np.argmax(rate))
+    assert 0 < peak < len(rate) - 1 and rate[-1] < 0.5 * rate[peak]
+    assert np.all(np.diff(rate[:peak + 1]) > 0) and np.all(np.diff(rate[peak:]) < 0)
+    assert "first faster, then, as its legs straighten, more and more slowly" in words
+    elbows = np.angle(np.exp(1j * (stop[3:6] - stop[0:3])))          # psi_i - theta_i, wrapped
+    assert np.all(np.abs(np.degrees(elbows)) < 1.0)       # "all three ... within a degree of stretched"
     at_stop = pk.singularity(g, stop[6:9], stop[0:3])
-    assert at_stop.parallel_measure == pytest.approx(1e-2, abs=1e-6)    # "fell to 0.01"
-    before = free.run.x[-2]
-    assert pk.singularity(g, before[6:9], before[0:3]).parallel_measure > 1e-2   # falling
-    assert np.ptp(q[:, 8]) > 1.0 and np.any(np.diff(np.sign(np.diff(q[:, 8]))) != 0)  # swings
+    assert at_stop.serial_measure == pytest.approx(1e-2, abs=1e-6)    # "fell to 0.01"
+    assert at_stop.parallel_measure > 0.1

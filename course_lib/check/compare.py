@@ -75,43 +75,54 @@ def close(expected, e_scale, actual, a_scale, *, rtol=RTOL, atol=ATOL):
     return ok, ratio
 
 
+#: The bounds in force, innermost last: [deadline in the main thread's CPU seconds, exception,
+#: whether it was raised] (each block is ended once, so its own clean-up is never interrupted).
+_DEADLINES: list = []
+#: How often (s of the process's CPU time) the main thread's clock is read against them.
+_TICK = 0.01
+
+
+def _tick(signum, frame):
+    now = time.thread_time()
+    if _DEADLINES and not _DEADLINES[-1][2] and any(d[0] <= now for d in _DEADLINES):
+        _DEADLINES[-1][2] = True
+        raise _DEADLINES[-1][1]()      # the innermost block ends first, then the expired one
+
+
 @contextmanager
 def time_limit(seconds, exception=None):
-    """Interrupt the block after ``seconds`` of this process's CPU time with ``exception``
+    """Interrupt the block after ``seconds`` of the main thread's CPU time with ``exception``
     (default :class:`BorderlineTimeout`; main thread, POSIX).
 
-    CPU time, not the wall clock (``ITIMER_PROF``): a bound decides whether a symbolic step may
-    confirm a verdict, so on the wall clock a busy machine -- a class graded in parallel, CI
-    beside other jobs -- would turn a confirmed answer into an unconfirmed one and the grade
-    would differ from what the notebook showed. Time the process spends waiting does not count;
-    the blocks bounded here compute.
+    CPU time of the thread that computes, not the wall clock: a bound decides whether a
+    symbolic step may confirm a verdict, so on the wall clock a busy machine -- a class graded
+    in parallel, CI beside other jobs -- would turn a confirmed answer into an unconfirmed one,
+    and the grade would differ from what the notebook showed; nor may the grader's threads that
+    drive kernels meanwhile count against it. Python has no timer on one thread's CPU clock, so
+    a profiling timer (``ITIMER_PROF``) ticks every :data:`_TICK` s of the process's CPU and the
+    handler, which runs on the main thread, compares ``time.thread_time()`` with the deadlines.
 
     Raises :class:`RuntimeError` on entry where no interval timer can be used (another thread,
-    Windows); callers then skip the symbolic step. A timer already running (an outer deadline,
-    e.g. the grader's) is suspended and re-armed afterwards with the time it had left, and it is
-    never postponed: the block ends at the earlier of the two deadlines.
+    Windows); callers then skip the symbolic step. Bounds nest: an inner block ends at the
+    earlier of its own and any outer deadline (with its own exception), and an outer deadline
+    that passed meanwhile ends the outer block right after.
     """
     if not hasattr(signal, "setitimer") or threading.current_thread() is not \
             threading.main_thread():
         raise RuntimeError("no interval timer here")
-
     exc_type = BorderlineTimeout if exception is None else exception
-
-    def handler(signum, frame):
-        raise exc_type()
-    start = time.process_time()
-    old_handler = signal.signal(signal.SIGPROF, handler)
-    old_delay, _ = signal.setitimer(signal.ITIMER_PROF, seconds)
-    if old_delay and old_delay < seconds:  # an outer deadline (the grader's) comes first
-        signal.setitimer(signal.ITIMER_PROF, old_delay)
+    first = not _DEADLINES
+    if first:
+        old_handler = signal.signal(signal.SIGPROF, _tick)
+        signal.setitimer(signal.ITIMER_PROF, _TICK, _TICK)
+    _DEADLINES.append([time.thread_time() + seconds, exc_type, False])
     try:
         yield
     finally:
-        signal.setitimer(signal.ITIMER_PROF, 0)
-        signal.signal(signal.SIGPROF, old_handler)
-        if old_delay:  # someone else's timer was running: give it back what is left
-            left = old_delay - (time.process_time() - start)
-            signal.setitimer(signal.ITIMER_PROF, max(left, 1e-3))
+        _DEADLINES.pop()
+        if first:
+            signal.setitimer(signal.ITIMER_PROF, 0)
+            signal.signal(signal.SIGPROF, old_handler)
 
 
 def plain_by_name(expr, alias=None):

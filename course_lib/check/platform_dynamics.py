@@ -266,16 +266,14 @@ DOCS["singular_angle"] = """Check the platform angle [rad] at which turning the 
 # --- the free response under constant torques (a quantity) -----------------------------------
 #: The run the tutorial shows (t04-25): the catalogue's parameters, -0.5 N m at each active joint.
 TUTORIAL_RUN = {"torque": -0.5, "t_end": 5.0}
-#: The reference run's solver settings. ``max_step`` (1 ms) matters more than the tolerances:
-#: the singularity measures are watched only at the solver's steps, and a dip below ``near``
-#: shorter than a step is missed (the catalogue's run at -0.5 N m stops at 0.64 s with
-#: rtol=1e-8 and no max_step, at 0.18 s with max_step=1e-3). For the exercise's run the stopping
+#: The reference run's solver settings. ``max_step`` matters more than the tolerances: the
+#: singularity measures are watched only at the solver's steps, and a dip below ``near``
+#: shorter than a step is missed (``free_response`` bounds its steps by ``WATCH_STEP`` unless
+#: told otherwise; the exercise gives ``max_step=1e-3``). For the exercise's run the stopping
 #: time agrees to 1e-9 relative over rtol 1e-6..1e-10 and max_step 1e-3..2e-4
 #: (tests/test_stage04_checks.py measures it), so a question's ``rtol=1e-3`` admits the four
 #: digits ``free_response`` prints and nothing of another run.
 _RUN = {"rtol": 1e-10, "atol": 1e-12, "max_step": 1e-3}
-#: The settings of the tutorial's printed run (t04-25).
-_TUTORIAL_SETTINGS = {"rtol": 1e-8, "atol": 1e-10}
 _RUNS: dict = {}
 
 
@@ -312,11 +310,6 @@ def _tutorial_time(model, params, *, amplitude=None):
     return free_response_time(model, model.defaults(), amplitude=TUTORIAL_RUN["torque"])
 
 
-def _tutorial_printed(model, params, *, amplitude=None):
-    return free_response_time(model, model.defaults(), amplitude=TUTORIAL_RUN["torque"],
-                              settings=_TUTORIAL_SETTINGS)
-
-
 def _tutorial_torque(model, params, *, amplitude=None):
     return free_response_time(model, params, amplitude=TUTORIAL_RUN["torque"])
 
@@ -330,11 +323,6 @@ QUANTITIES = {
              "tutorial's parameters (the catalogue's defaults) and -0.5 N m, not the "
              "exercise's: run dyn.free_response with the exercise's torque and "
              "p=dyn.params(...) of its parameter values.", _tutorial_time),
-            ("tutorial_printed", "Your value is the time the tutorial prints, of its own run "
-             "with the tutorial's parameters (the catalogue's defaults) and -0.5 N m, not the "
-             "exercise's: run dyn.free_response with the exercise's torque, "
-             "p=dyn.params(...) of its parameter values and the solver settings it gives.",
-             _tutorial_printed),
             ("tutorial_torque", "Your value is the time with the tutorial's torque, -0.5 N m at "
              "each active joint, on the exercise's parameters: put in the exercise's torque.",
              _tutorial_torque))),

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from ..models.catalogue import add
+from ..models.catalogue import add, extend
 from ..models.four_bar import four_bar
 from ..models.furuta import furuta_pendulum
 from ..models.mutations import chain, closed_loop, contribute, parallel_platform, \
@@ -77,10 +77,14 @@ def _platforms() -> None:
     register_provider("parallel_platform", about="a platform carried by several legs",
                       families=parallel_platform.FAMILIES)
     contribute("parallel_platform", parallel_platform.platform_mutations)
-    # in the function: the check engine is loaded by now (course_lib.families.families)
+    # stage 04's free-response time joins the check engine's table when it loads (the first
+    # check), as the vehicle's quantities do
+    extend("quantities", _platform_quantities, family="platforms")
+
+
+def _platform_quantities(table: dict) -> None:
     from ..check import platform_dynamics as checks
-    from ..check.analysis import QUANTITIES
-    QUANTITIES.update(checks.QUANTITIES)      # stage 04's free-response time
+    table.update(checks.QUANTITIES)
 
 
 #: the stand-ins, each with the NAME and register() a family's folder has
