@@ -4,11 +4,16 @@
 folder per student), skips those already graded (same notebook bytes, same assignment, same
 grader version) unless ``regrade``, and grades the others
 
-* in a process pool sized to the machine (``concurrent.futures``; each worker process keeps one
-  kernel factory, so its warm template (:mod:`.template`) and its models serve every submission
-  it grades), or in this process when ``workers=1``;
+* in this process (:func:`_run_local`): what depends only on the assignment (the grader's
+  imports, the check references of its models, the kernel factory and its font cache) is made
+  once per batch; ``workers`` threads each drive one kernel at a time, forked from a warm
+  template in that thread's own sandbox (:mod:`.template`), while the main thread reads the
+  next submissions and judges each finished run -- so the next kernel runs while the last one
+  is judged, even with one worker. (Until issue 23 this was a process pool: every worker
+  process imported everything and built the references again, and on two loaded cores two
+  workers were no faster than one while costing 24 % more CPU.)
 
-The sandbox (:func:`~.sandbox.find_sandbox`) is chosen once, here, and handed to every worker;
+The sandbox (:func:`~.sandbox.find_sandbox`) is chosen once, here;
 without one that isolates kernels the batch grades one submission at a time (it says so on
 stderr), unless the instructor passes ``unsandboxed_parallel``.
 * or, with ``dask_address``, as tasks on a running ``distributed`` cluster: the notebook bytes
@@ -17,20 +22,19 @@ stderr), unless the instructor passes ``unsandboxed_parallel``.
 Only the process that called :func:`grade_batch` writes, and each record is written the moment
 it arrives (atomically, :mod:`.report`): a killed batch loses no finished grade, and running the
 same command again resumes it. At the end (also of a batch interrupted) the gradebook and the
-class report (``report.html``, :mod:`.classreport`) are written from the same records. A worker process that dies takes only its current submissions
-with it; they are retried once in a fresh pool and then recorded as ``grader-error``.
+class report (``report.html``, :mod:`.classreport`) are written from the same records. A
+submission whose grading fails (a grader bug) is recorded as ``grader-error``; the batch goes on.
 """
 from __future__ import annotations
 
 import atexit
-import concurrent.futures as cf
 import hashlib
 import json
-import multiprocessing
-import multiprocessing.util
 import os
+import queue
 import re
 import sys
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,7 +43,9 @@ from .kernels import KernelFactory, Limits
 from .sandbox import Sandbox, find_sandbox
 from .report import feedback_markdown, gradebook_text, write_atomic, write_json
 from .provenance import POLICIES
-from .submission import GRADER_VERSION, MAX_BYTES, grade_submission
+from .execute import run_submission
+from .submission import (GRADER_VERSION, MAX_BYTES, Pending, finish_submission,
+                         grade_submission, start_submission)
 
 __all__ = ["Submission", "discover", "grade_batch", "BatchSummary", "grade_remote"]
 
@@ -132,21 +138,7 @@ def safe_name(student: str) -> str:
     return name[:120]
 
 
-# --- workers ---------------------------------------------------------------------------------
-_WORKER: dict = {}
-
-
-def _init_worker(assignment_data, limits, box, protected, copied, warm=None):
-    assignment = Assignment.from_dict(assignment_data)
-    factory = KernelFactory(limits, sandbox=box, protected=protected,
-                            warm_models=_models(assignment), warm=warm)
-    # a pool worker ends through multiprocessing, which runs its finalizers but not atexit
-    multiprocessing.util.Finalize(None, factory.close, exitpriority=10)
-    atexit.register(factory.close)
-    _WORKER.update(assignment=assignment, factory=factory, limits=limits, copied=copied)
-    _warm(assignment)
-
-
+# --- what every kernel's grader shares ---------------------------------------------------
 def _warm(assignment):
     """Build the models the checks need once per worker (not per submission)."""
     try:
@@ -164,14 +156,6 @@ def _models(assignment):
         if q.model and q.model not in specs:
             specs.append(q.model)
     return specs
-
-
-def _grade_job(student, filename, data, problem):
-    w = _WORKER
-    record = grade_submission(student, data, w["assignment"], w["factory"], w["limits"],
-                              filename=filename, problem=problem, copied=w["copied"])
-    _clear_registry()
-    return record
 
 
 def _clear_registry():
@@ -292,9 +276,6 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
         every kernel cold (the route before warm kernels, kept for comparison and as a way out).
     kernel_mode : str, optional
         Deprecated and ignored (kernels are always new processes in their own sandbox).
-
-    With more than one worker the pool starts its processes with ``spawn``: a script that calls
-    this function must guard its entry point with ``if __name__ == "__main__":``.
     """
     limits = limits or Limits()
     if copied not in POLICIES:
@@ -370,10 +351,9 @@ def grade_batch(submissions, assignment, out, *, workers: int | None = None,
         if dask_address:
             _run_dask(todo, assignment, limits, sandbox, dask_address, save, copied,
                       unsandboxed_parallel, warm)
-        elif workers == 1:
-            _run_here(todo, assignment, limits, box, protected, save, factory, copied, warm)
         else:
-            _run_pool(todo, assignment, limits, box, protected, workers, save, copied, warm)
+            _run_local(todo, assignment, limits, box, protected, workers, save, factory,
+                       copied, warm)
     finally:
         if bar is not None:
             bar.close()
@@ -397,74 +377,82 @@ def _class_report(out, records, assignment):
               file=sys.stderr)
 
 
-def _run_here(todo, assignment, limits, box: Sandbox, protected, save, factory=None,
-              copied="review", warm=None):
-    own = factory is None
+def _run_local(todo, assignment, limits, box: Sandbox, protected, workers, save, factory=None,
+               copied="review", warm=None):
+    """Grade ``todo`` in this process: ``workers`` threads each drive one kernel at a time
+    (the kernels run in their own sandboxes, so they run side by side), while this thread reads
+    the next submissions and judges each finished run. Everything that depends only on the
+    assignment -- the grader's imports, the check references, the font cache -- is made once
+    here and shared; each thread leases its own warm template from the one factory, so two
+    kernels graded at the same time are still in two sandboxes. Judging stays on the main
+    thread: the symbolic comparisons' time limits are interval timers, which only it has."""
     if not todo:
         return
+    own = factory is None
     if own:
         factory = KernelFactory(limits, sandbox=box, protected=protected,
                                 warm_models=_models(assignment), warm=warm)
+    jobs: queue.Queue = queue.Queue()
+    done: queue.Queue = queue.Queue()
+
+    def drive():
+        try:
+            while (item := jobs.get()) is not None:
+                sub, pending = item
+                try:
+                    done.put((sub, pending, run_submission(pending.nb, pending.plan, factory,
+                                                           limits), None))
+                except BaseException as exc:  # noqa: BLE001 - reported as the grader's error
+                    done.put((sub, pending, None, exc))
+        finally:
+            factory.drop_loop()
+
+    threads = [threading.Thread(target=drive, name=f"grading-{i}", daemon=True)
+               for i in range(workers)]
     try:
         _warm(assignment)
-        for s in todo:
-            student, filename, data, problem = _job(s)
-            save(grade_submission(student, data, assignment, factory, limits,
-                                  filename=filename, problem=problem, copied=copied))
+        for thread in threads:
+            thread.start()
+        pending_subs = iter(todo)
+        running = 0
+
+        def feed():
+            nonlocal running
+            while running < workers:
+                sub = next(pending_subs, None)
+                if sub is None:
+                    return
+                student, filename, data, problem = _job(sub)
+                started = start_submission(student, data, assignment, filename=filename,
+                                           problem=problem)
+                if isinstance(started, Pending):
+                    jobs.put((sub, started))
+                    running += 1
+                else:
+                    save(started)
+        feed()
+        while running:
+            sub, pending, execution, exc = done.get()
+            running -= 1
+            feed()  # the next kernel starts while this one is judged
+            try:
+                if exc is not None:
+                    raise exc
+                record = finish_submission(pending, execution, assignment, copied=copied)
+            except Exception as err:  # noqa: BLE001 - one submission's failure, not the batch's
+                student, filename, data, _ = _job(sub)
+                record = _error_record(assignment, student, filename, data,
+                                       f"the grader failed: {type(err).__name__}: {err}")
+            save(record)
             _clear_registry()
     finally:
+        for _ in threads:
+            jobs.put(None)
         if own:
             factory.close()
-
-
-def _run_pool(todo, assignment, limits, box, protected, workers, save, copied="review",
-              warm=None):
-    ctx = multiprocessing.get_context("spawn")  # no inherited threads, sockets or kernels
-    pending = list(todo)
-    attempts: dict = {}
-    while pending:
-        retry = []
-        with cf.ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx,
-                                    initializer=_init_worker,
-                                    initargs=(assignment.to_dict(), limits, box, protected,
-                                              copied, warm)) as pool:
-            futures = {}
-            queue = list(pending)
-
-            def feed(queue=queue, futures=futures, pool=pool):
-                while queue and len(futures) < 2 * workers:
-                    s = queue.pop(0)
-                    futures[pool.submit(_grade_job, *_job(s))] = s
-            feed()
-            broken = False
-            while futures:
-                done, _ = cf.wait(futures, return_when=cf.FIRST_COMPLETED)
-                for fut in done:
-                    s = futures.pop(fut)
-                    try:
-                        save(fut.result())
-                    except cf.process.BrokenProcessPool:
-                        broken = True
-                        retry.append(s)
-                    except Exception as exc:  # noqa: BLE001
-                        student, filename, data, _ = _job(s)
-                        save(_error_record(assignment, student, filename, data,
-                                           f"the grader failed: {type(exc).__name__}: {exc}"))
-                if broken:
-                    retry += [futures.pop(f) for f in list(futures)]
-                    retry += queue
-                    queue.clear()
-                    break
-                feed()
-        pending = []
-        for s in retry:
-            attempts[s.student] = attempts.get(s.student, 0) + 1
-            if attempts[s.student] >= 2:
-                student, filename, data, _ = _job(s)
-                save(_error_record(assignment, student, filename, data,
-                                   "a grading worker process died twice on this submission"))
-            else:
-                pending.append(s)
+        for thread in threads:
+            if thread.is_alive():
+                thread.join(timeout=10)
 
 
 def _run_dask(todo, assignment, limits, sandbox, address, save, copied="review",

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import ast
 import asyncio
+import functools
 import json
 import os
 import re
@@ -196,7 +197,10 @@ def cell_tags(nb, index: int) -> list:
     return list(nb.cells[index].get("metadata", {}).get("tags", []))
 
 
+@functools.lru_cache(maxsize=4096)
 def _python(source: str) -> str:
+    """A cell's source as plain Python (IPython's magics and ``!`` lines transformed); cached,
+    since a batch's notebooks share most of their cells and every reader of the cells asks."""
     try:
         from IPython.core.inputtransformer2 import TransformerManager
         return TransformerManager().transform_cell(source)

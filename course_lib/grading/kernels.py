@@ -67,9 +67,12 @@ TEMPLATE_PRELOAD = PRELOAD + ("ipykernel.kernelapp", "ipykernel.ipkernel", "ipyk
                               "IPython.core.debugger", "IPython.core.completerlib",
                               "IPython.extensions.storemagic", "tornado.gen", "tornado.queues",
                               "matplotlib_inline.backend_inline", "PIL.PngImagePlugin")
-# the kernel's own command line (after the limits and imports, or after a template's fork)
+# the kernel's own command line (after the limits and imports, or after a template's fork).
+# No PNG of a figure is made: the grader keeps no output but tracebacks, and rendering each
+# figure the notebook shows (``plt.show()`` under the inline backend) was ~0.2 CPU s apiece;
+# a figure is displayed as its text form instead.
 _KERNEL_ARGS = ["-f", "{connection_file}", "--HistoryManager.enabled=False",
-                "--IPKernelApp.parent_handle=0"]
+                "--PNGFormatter.enabled=False", "--IPKernelApp.parent_handle=0"]
 
 # The first code a kernel runs (``python -c``): limits, imports, then the ordinary launcher.
 _BOOT = """\
@@ -438,6 +441,19 @@ class KernelFactory:
             with self._lock:
                 self._loops.append(loop)
         return loop
+
+    def drop_loop(self) -> None:
+        """Close this thread's event loop (a grading thread that ends calls it), so that a
+        factory reused across batches does not keep the loops of threads that are gone."""
+        loop = getattr(self._local, "loop", None)
+        self._local.loop = None
+        if loop is None:
+            return
+        with self._lock:
+            if loop in self._loops:
+                self._loops.remove(loop)
+        if not loop.is_closed() and not loop.is_running():
+            loop.close()
 
     def new_workdir(self) -> str:
         """A folder for one kernel (with warm kernels, inside the sandbox of the template

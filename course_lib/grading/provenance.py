@@ -34,6 +34,7 @@ reading of the code, not a proof, and says so in its message.
 from __future__ import annotations
 
 import ast
+import functools
 from dataclasses import dataclass
 
 from ..models import catalogue
@@ -82,7 +83,10 @@ def _last_name(func) -> str:
     return ""
 
 
+@functools.lru_cache(maxsize=4096)
 def _parse(source):
+    """The cell's syntax tree, or None; cached (the readers only walk it, never change it):
+    :func:`find_copies` reads the cells once per passing question."""
     from .execute import _python
     try:
         return ast.parse(_python(source))

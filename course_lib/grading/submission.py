@@ -54,7 +54,8 @@ from .execute import SEEN, Execution, plan_exports, run_submission
 from .provenance import POLICIES, find_copies
 from .verdict import QuestionVerdict, judge_all
 
-__all__ = ["grade_submission", "read_notebook", "overlap", "Overlap", "GRADER_VERSION", "NOTES"]
+__all__ = ["grade_submission", "start_submission", "finish_submission", "Pending",
+           "read_notebook", "overlap", "Overlap", "GRADER_VERSION", "NOTES"]
 
 #: Bumped when a change can alter a verdict; records of another version are regraded.
 GRADER_VERSION = "3"
@@ -355,16 +356,22 @@ def _changed(nb, assignment, plan, verdicts, execution, graded=None):
     return [("changed-after-check", "; ".join(found))] if found else []
 
 
-def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
-                     filename: str = "", problem=None, copied: str = "review") -> dict:
-    """The record of one submission (see the module docstring); never raises for bad input.
+@dataclass
+class Pending:
+    """A submission read and planned, waiting for its run (:func:`start_submission`)."""
 
-    ``problem``: a ``(code, message)`` found before reading (e.g. no notebook in the folder).
-    ``copied``: what an answer copied from the library costs (:data:`.provenance.POLICIES`):
-    ``"review"`` keeps its points, ``"zero"`` takes them; either way the record needs review.
-    """
-    if copied not in POLICIES:
-        raise ValueError(f"copied must be one of {', '.join(POLICIES)}; got {copied!r}")
+    rec: dict
+    nb: object
+    problems: list
+    plan: object
+    t0: float
+
+
+def start_submission(student: str, data: bytes, assignment, *, filename: str = "",
+                     problem=None):
+    """What can be known of a submission before it runs: its finished record when it cannot
+    run (a problem, too large, unreadable, another assignment), else a :class:`Pending` for
+    :func:`run_submission` and :func:`finish_submission`."""
     t0 = time.monotonic()
     digest = hashlib.sha256(data).hexdigest()
     rec = _record(student, assignment, digest, len(data), filename)
@@ -384,8 +391,15 @@ def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
         p = ("wrong-assignment", shared.reason(assignment.name))
         return _finish(rec, problems + [p], _unrun(assignment, "not-run", "not graded: " + p[1]))
     plan = plan_exports([c.source for c in nb.cells], assignment.questions)
-    execution: Execution = run_submission(nb, plan, factory, limits)
-    problems += execution.problems
+    return Pending(rec, nb, problems, plan, t0)
+
+
+def finish_submission(pending: Pending, execution: Execution, assignment, *,
+                      copied: str = "review") -> dict:
+    """The record of a :class:`Pending` submission once it has run (``execution``): every
+    verdict, copied answers, answers changed after their check."""
+    rec, nb, plan, t0 = pending.rec, pending.nb, pending.plan, pending.t0
+    problems = pending.problems + execution.problems
     errors = [c for c in execution.cells if c.status == "error" and not c.deliberate]
     if errors:
         problems.append(("cell-errors", f"{len(errors)} cell(s) raised an error, the first "
@@ -408,3 +422,21 @@ def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
                       "total": round(time.monotonic() - t0, 3)}
     rec["output_bytes"] = execution.output_bytes
     return _finish(rec, problems, verdicts)
+
+
+def grade_submission(student: str, data: bytes, assignment, factory, limits, *,
+                     filename: str = "", problem=None, copied: str = "review") -> dict:
+    """The record of one submission (see the module docstring); never raises for bad input.
+
+    ``problem``: a ``(code, message)`` found before reading (e.g. no notebook in the folder).
+    ``copied``: what an answer copied from the library costs (:data:`.provenance.POLICIES`):
+    ``"review"`` keeps its points, ``"zero"`` takes them; either way the record needs review.
+    The same as :func:`start_submission`, :func:`run_submission`, :func:`finish_submission`.
+    """
+    if copied not in POLICIES:
+        raise ValueError(f"copied must be one of {', '.join(POLICIES)}; got {copied!r}")
+    pending = start_submission(student, data, assignment, filename=filename, problem=problem)
+    if not isinstance(pending, Pending):
+        return pending
+    execution = run_submission(pending.nb, pending.plan, factory, limits)
+    return finish_submission(pending, execution, assignment, copied=copied)
