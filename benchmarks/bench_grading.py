@@ -50,7 +50,8 @@ import nbformat
 ROOT = Path(__file__).resolve().parents[1]
 #: issue 23: >= 5x nbgrader's throughput, <= 1.5 CPU s per submission
 TARGET_RATIO, TARGET_CPU = 5.0, 1.5
-STAGES = {"02": "02_double_pendulum", "05": "05_control"}
+#: stage number -> solution notebook name
+STAGES = {p.stem[:2]: p.stem for p in sorted((ROOT / "solutions").glob("[0-9][0-9]_*.ipynb"))}
 
 HAND_M = ("M = sp.Matrix([[I1 + I2 + m1*a1**2 + m2*(L1**2 + a2**2 + 2*L1*a2*sp.cos(theta2_)), "
           "I2 + m2*(a2**2 + L1*a2*sp.cos(theta2_))], [I2 + m2*(a2**2 + L1*a2*sp.cos(theta2_)), "
@@ -59,8 +60,9 @@ NO_I2_M = ("M = sp.Matrix([[I1 + m1*a1**2 + m2*(L1**2 + a2**2 + 2*L1*a2*sp.cos(t
            "m2*(a2**2 + L1*a2*sp.cos(theta2_))], [m2*(a2**2 + L1*a2*sp.cos(theta2_)), "
            "m2*a2**2]])")
 SIMPLIFIED_M = "M = sp.simplify(sp.hessian(cl.to_plain(T), rates))"
-CHECK = re.compile(r"^cl\.check\.\w+\((?:.|\n)*question=\"(\w+)\"(?:.|\n)*points=(\d+)"
-                   r"(?:.|\n)*\)\s*$")
+CHECK = re.compile(r"^cl\.check\.\w+\(", re.M)
+QUESTION = re.compile(r'question="(\w+)"')
+POINTS = re.compile(r"points=(\d+)")
 HIDDEN = re.compile(r"### BEGIN HIDDEN TESTS.*?### END HIDDEN TESTS\n?", re.S)
 
 
@@ -121,14 +123,15 @@ def _nbgrader_cells(solution) -> dict:
     for c in solution.cells:
         if c.cell_type != "code":
             continue
-        found = CHECK.match(c.source.strip())
-        if found:
-            qid, points = found.group(1), int(found.group(2))
-            source = (f"_result = {c.source.strip()}\n"
-                      f"assert _result.passed, _result.status")
+        call, questions = CHECK.search(c.source), QUESTION.findall(c.source)
+        if call and len(questions) == 1:  # a check cell: the check's verdict must hold
+            points = POINTS.search(c.source)
+            source = (c.source[:call.start()] + "_result = " + c.source[call.start():].strip()
+                      + "\nassert _result.passed, _result.status")
             marks[c.get("id")] = ({"grade": True, "solution": False, "locked": True,
-                                   "grade_id": qid, "points": points, "schema_version": 3},
-                                  source)
+                                   "grade_id": questions[0],
+                                   "points": int(points.group(1)) if points else 1,
+                                   "schema_version": 3}, source)
         elif "### BEGIN SOLUTION" in c.source:
             marks[c.get("id")] = ({"grade": False, "solution": True, "locked": False,
                                    "grade_id": f"answer-{c.get('id')}", "schema_version": 3},
