@@ -124,7 +124,8 @@ def _nbgrader_cells(solution) -> dict:
         if c.cell_type != "code":
             continue
         call, questions = CHECK.search(c.source), QUESTION.findall(c.source)
-        if call and len(questions) == 1:  # a check cell: the check's verdict must hold
+        # a check cell (one holding an answer too is a solution cell: nbgrader allows no both)
+        if call and len(questions) == 1 and "### BEGIN SOLUTION" not in c.source:
             points = POINTS.search(c.source)
             source = (c.source[:call.start()] + "_result = " + c.source[call.start():].strip()
                       + "\nassert _result.passed, _result.status")

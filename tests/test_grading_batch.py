@@ -119,3 +119,28 @@ def test_command_line_reports_bad_input(batch, tmp_path, capsys):
     code = course_main(["grade", str(batch["subs"]), "--assignment", str(batch["solution"]),
                         "--out", str(tmp_path / "o"), "--timeout", "-1"])
     assert code == 2
+
+
+def test_a_submission_the_grader_fails_on_is_recorded_and_the_batch_goes_on(batch, tmp_path,
+                                                                              monkeypatch):
+    """Two kernels at a time, judged on the calling thread: a grader bug while judging one
+    submission costs that submission only (grader-error), and the others' grades are those of
+    the one-at-a-time batch."""
+    import course_lib.grading.batch as batch_module
+    real = batch_module.finish_submission
+
+    def finish(pending, execution, assignment, **kw):
+        if pending.rec["student"] == "renamed":
+            raise RuntimeError("a bug in a verdict")
+        return real(pending, execution, assignment, **kw)
+    monkeypatch.setattr(batch_module, "finish_submission", finish)
+    out = tmp_path / "out"
+    summary = grade_batch(batch["subs"], batch["assignment"], out, workers=2, limits=LIMITS,
+                          progress=False, factory=batch["factory"])
+    assert summary.workers == 2 and summary.graded == len(NAMES)
+    got, clean = records(out), records(batch["clean"])
+    failed = got.pop("renamed")
+    assert [r["code"] for r in failed["reasons"]] == ["grader-error"]
+    assert "RuntimeError: a bug in a verdict" in failed["reasons"][0]["message"]
+    assert {s: r["score"] for s, r in got.items()} == \
+        {s: clean[s]["score"] for s in got}
