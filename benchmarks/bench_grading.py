@@ -121,7 +121,11 @@ def _nbgrader_cells(solution) -> dict:
     """cell id -> nbgrader metadata (and the test cell's source) for the solution's cells."""
     marks = {}
     for c in solution.cells:
-        if c.cell_type != "code":
+        if c.cell_type != "code":  # a written answer: nbgrader's manually graded answer
+            if "### BEGIN SOLUTION" in c.source:
+                marks[c.get("id")] = ({"grade": True, "solution": True, "locked": False,
+                                       "grade_id": f"answer-{c.get('id')}", "points": 0,
+                                       "schema_version": 3}, None)
             continue
         call, questions = CHECK.search(c.source), QUESTION.findall(c.source)
         # a check cell (one holding an answer too is a solution cell: nbgrader allows no both)
@@ -202,7 +206,7 @@ class Nbgrader:
                 nb = gb.find_submission_notebook(self.name, "ps", student)
                 scores[student] = {g.name: float(g.score or 0) for g in nb.grades
                                    if g.name in {m[0]["grade_id"] for m in self.marks.values()
-                                                 if m[0]["grade"]}}
+                                                 if m[0]["grade"] and not m[0]["solution"]}}
         return scores
 
 
