@@ -26,9 +26,9 @@ kernel still cannot see another's processes or sockets; nothing of a kernel surv
 and nothing survives the batch (the factory kills its sandboxes). The template never runs
 student code: only its own loop, reading commands from a socket pair no kernel holds.
 
-What it buys (``benchmarks/bench_grading.py``, 40 stage-02 submissions, 2 workers on 2 cores
-shared with other work): 2.02 s per submission against 3.54 s with cold kernels, and 1.76 CPU
-seconds per submission (grader, workers, sandboxes, templates, kernels) against 3.00.
+What it bought when it came (the benchmark of that time, 40 stage-02 submissions, 2 workers on
+2 shared cores): 2.02 s per submission against 3.54 s with cold kernels. Since issue 23 the
+benchmark (``benchmarks/bench_grading.py``) compares ``course grade`` with nbgrader instead.
 
 Where this is not used: without bubblewrap (``sandbox="none"``) a kernel has no PID namespace
 of its own to be wiped, so kernels are started cold (:mod:`.kernels`).
