@@ -97,6 +97,7 @@ def ensure_env(extras: str) -> None:
     stamp = VENV / ".course_lib-installed"
     digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes() + extras.encode()).hexdigest()
     if stamp.exists() and stamp.read_text() == digest:
+        compile_bytecode()
         return
     _run([PY, "-m", "pip", "install", "--quiet", "--upgrade", "pip"], check=True)
     target = f".[{extras}]" if extras else "."
@@ -107,6 +108,21 @@ def ensure_env(extras: str) -> None:
     _run([PY, "-m", "ipykernel", "install", "--sys-prefix", "--name", "python3",
           "--display-name", "Python 3 (ipykernel)"], check=True, stdout=subprocess.DEVNULL)
     stamp.write_text(digest)
+    compile_bytecode()
+
+
+def compile_bytecode() -> None:
+    """Write course_lib's bytecode (``__pycache__``), as pip does for every installed package.
+
+    course_lib is installed editable, so nothing compiles it ahead; where the environment sets
+    ``PYTHONDONTWRITEBYTECODE`` (containers often do) every process -- each notebook kernel,
+    each grading kernel, each test process -- would compile its modules from source again
+    (about 0.2 s of CPU each). ``compileall`` writes only what is missing or stale (about a
+    second when nothing is), and a stale file is never used: Python checks it against the
+    source.
+    """
+    _run([PY, "-m", "compileall", "-q", "-j", "0", str(ROOT / "course_lib")],
+         stdout=subprocess.DEVNULL)
 
 
 def lab_command(args, *, euid=None) -> list:
