@@ -233,8 +233,10 @@ def test_the_graders_time_bound_is_not_swallowed_by_catch_alls():
     from course_lib.grading.verdict import _bounded, _Timeout
 
     def check_with_catch_all():
+        start = _time.thread_time()
         try:
-            _time.sleep(2.0)
+            while _time.thread_time() - start < 2.0:      # computing (the bound is CPU time)
+                pass
         except Exception:  # noqa: BLE001 - what the checks and SymPy do
             return "swallowed"
         return "finished"

@@ -65,7 +65,8 @@ def test_stage00_mass_matrix_from_the_given_energy_is_not_copied():
 def test_the_solutions_hidden_checks_follow_the_rule():
     anchors = {p.stem: nbs.hidden_anchors(nbs.read_notebook(p), name=p.name)
                for p in sorted((ROOT / "solutions").glob("*.ipynb"))}
-    assert len(anchors) == 8
+    assert len(anchors) == 9
+    assert anchors["08_final_project"] == {"closure_leg3": "closure"}
     assert anchors["03_four_bar"] == {"lambda_y": "lambda"}
     assert anchors["04_parallel_platforms"] == {"closure_leg2": "closure", "ik_leg3_mode": "ik"}
     for stem in ("02_double_pendulum", "05_furuta_pendulum", "06_furuta_control"):

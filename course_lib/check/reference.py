@@ -225,7 +225,7 @@ def model_reference(model):
     >>> import course_lib as cl
     >>> m = cl.three_rrr()
     >>> ref = model_reference(m)
-    >>> ref.model is m, m._eom is None       # the platform's equations not formed
+    >>> model_key(ref.model) == model_key(m), m._eom is None     # the equations not formed
     (True, True)
     """
     key = model_key(model)
