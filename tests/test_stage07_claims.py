@@ -280,3 +280,21 @@ def test_the_animation_refuses_bad_exaggerations_and_readouts(car, kwargs, error
     run = SimpleNamespace(t=np.linspace(0, 1, 5), q=np.zeros((5, 3)))
     with pytest.raises(error, match=words):
         cl.viz.animate(car, run, frames=3, trace="G", as_html=False, **kwargs)
+
+
+def test_the_tutorial_checks_the_roll_gain_on_another_body_than_the_exercises(car):
+    """t07-14/15 (issue 19): the closed form is checked for a taller body (h_g = 0.55 m), so no
+    output of the tutorial states exercise 07's Question 5 answer (the gain at car.defaults())."""
+    d = car.defaults()
+    answer = d["m_s"] * d["h_g"] / (d["K_phi_f"] + d["K_phi_r"] - d["m_s"] * d["g"] * d["h_g"])
+    assert answer == pytest.approx(quantities.roll_gain(car, d), rel=1e-9)
+    words = " ".join(text(TUT, "t07-14").split())
+    assert "$h_g = 0.55$ m instead of 0.3 m" in words and d["h_g"] == 0.3
+    taller = dict(d, h_g=0.55)
+    printed = "".join(o.get("text", "") for o in cell(TUT, "t07-15").outputs)
+    shown = float(re.search(r"closed form ([\d.]+), model", printed).group(1))
+    assert shown == pytest.approx(quantities.roll_gain(car, taller), abs=1e-8)
+    nb = nbformat.read(ROOT / TUT, as_version=4)
+    outputs = "\n".join(str(o) for c in nb.cells for o in c.get("outputs", []))
+    for digits in (3, 4, 5):            # the answer at any precision a student would copy
+        assert f"{answer:.{digits}g}" not in outputs, f"{answer:.{digits}g}"
