@@ -117,8 +117,8 @@ def compile_bytecode() -> None:
     course_lib is installed editable, so nothing compiles it ahead; where the environment sets
     ``PYTHONDONTWRITEBYTECODE`` (containers often do) every process -- each notebook kernel,
     each grading kernel, each test process -- would compile its modules from source again
-    (about 0.2 s of CPU each). ``compileall`` writes only what is missing or stale (about a
-    second when nothing is), and a stale file is never used: Python checks it against the
+    (about 0.2 s of CPU each). ``compileall`` writes only what is missing or stale (0.2 s
+    when nothing is), and a stale file is never used: Python checks it against the
     source.
     """
     _run([PY, "-m", "compileall", "-q", "-j", "0", str(ROOT / "course_lib")],

@@ -7,7 +7,7 @@ minus anything the notebook did to its own copy of SymPy, NumPy or ``course_lib`
 
 Before the check sees an answer, the grader itself turns away what no check should receive: text
 (a string is never parsed or evaluated here), values of types it cannot read, answers too large
-or too deeply nested. Each verdict runs under a wall-time bound (in the main thread), so a
+or too deeply nested. Each verdict runs under a bound on its CPU time (in the main thread), so a
 crafted answer cannot stall the batch. For hidden questions, the reference expressions are
 removed from whatever the check wrote, so feedback never reveals a hidden answer.
 """
@@ -22,7 +22,8 @@ from . import wire
 
 __all__ = ["QuestionVerdict", "judge", "judge_all", "VERDICT_TIMEOUT", "STATUSES"]
 
-#: Wall-time bound of one verdict in the grader, s.
+#: Bound of one verdict in the grader, s of the main thread's CPU time (not the wall clock:
+#: a loaded machine must not change a grade; see course_lib.check.compare.time_limit).
 VERDICT_TIMEOUT = 60.0
 #: Question statuses: the check's four, and the grader's own.
 STATUSES = ("pass", "fail", "unanswered", "invalid", "missing", "not-run", "error")
